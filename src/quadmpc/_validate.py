@@ -1,0 +1,75 @@
+"""Small input-validation helpers shared by every module (no ``assert`` for user input)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from quadmpc.errors import NonFiniteError, ParameterError, ShapeError
+
+
+def as_array(
+    value: object,
+    name: str,
+    shape: Sequence[int | None] | None = None,
+    *,
+    finite: bool = True,
+) -> np.ndarray:
+    """Convert ``value`` to a float64 array and check its shape and finiteness.
+
+    Parameters
+    ----------
+    value
+        Anything ``numpy.asarray`` accepts.
+    name
+        Name used in error messages (e.g. ``"x"`` or ``"Q"``).
+    shape
+        Expected shape; ``None`` entries accept any length along that axis.
+        ``None`` skips the shape check.
+    finite
+        If true, NaN or infinite entries raise :class:`NonFiniteError`.
+
+    Returns
+    -------
+    numpy.ndarray
+        A float64 array (a copy only when a conversion is needed).
+    """
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(f"{name}: cannot be read as a float array ({exc})") from None
+    if shape is not None:
+        ok = arr.ndim == len(shape) and all(
+            s is None or s == a for s, a in zip(shape, arr.shape, strict=True)
+        )
+        if not ok:
+            want = "(" + ", ".join("any" if s is None else str(s) for s in shape) + ")"
+            raise ShapeError(f"{name}: expected shape {want}, got {arr.shape}")
+    if finite and not np.all(np.isfinite(arr)):
+        raise NonFiniteError(f"{name}: contains NaN or infinity")
+    return arr
+
+
+def positive(value: float, name: str, *, allow_zero: bool = False) -> float:
+    """Return ``value`` as a float if finite and positive (or non-negative), else raise."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name}: expected a number, got {value!r}") from None
+    if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
+        need = "non-negative" if allow_zero else "positive"
+        raise ParameterError(f"{name}: must be finite and {need}, got {value!r}")
+    return v
+
+
+def integer_multiple(period: float, step: float, name: str, *, rtol: float = 1e-9) -> int:
+    """Return ``period / step`` as an int, raising if it is not an integer multiple."""
+    ratio = period / step
+    k = round(ratio)
+    if k < 1 or abs(ratio - k) > rtol * max(1.0, ratio):
+        raise ParameterError(
+            f"{name}: period {period!r} s is not an integer multiple of the step {step!r} s"
+        )
+    return k
