@@ -36,10 +36,13 @@ def as_array(
     numpy.ndarray
         A float64 array (a copy only when a conversion is needed).
     """
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ShapeError(f"{name}: cannot be read as a float array ({exc})") from None
+    if isinstance(value, np.ndarray) and value.dtype == np.float64:
+        arr = value
+    else:
+        try:
+            arr = np.asarray(value, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ShapeError(f"{name}: cannot be read as a float array ({exc})") from None
     if shape is not None:
         ok = arr.ndim == len(shape) and all(
             s is None or s == a for s, a in zip(shape, arr.shape, strict=True)
@@ -47,7 +50,8 @@ def as_array(
         if not ok:
             want = "(" + ", ".join("any" if s is None else str(s) for s in shape) + ")"
             raise ShapeError(f"{name}: expected shape {want}, got {arr.shape}")
-    if finite and not np.all(np.isfinite(arr)):
+    # A finite sum proves every entry finite (cheap for the small arrays of the hot path).
+    if finite and not math.isfinite(arr.sum()) and not np.isfinite(arr).all():
         raise NonFiniteError(f"{name}: contains NaN or infinity")
     return arr
 

@@ -1,0 +1,34 @@
+"""Disturbance estimation: Luenberger disturbance observer and extended state observers.
+
+* :class:`DisturbanceObserver` — state and constant-disturbance observer of any discrete
+  (A, B, C), thesis Section 3.5 (3.25–3.30).
+* :class:`ESO` — continuous linear extended state observer of order n (4.2–4.4, 4.17–4.18).
+* :class:`DiscreteESO` — ZOH-discretized ESO, current or prediction form (4.24–4.34).
+* :func:`thesis_quadrotor_esos` — the four quadrotor ESOs of the thesis' MPC design (4.39).
+"""
+
+from quadmpc.estimation.disturbance import DisturbanceObserver
+from quadmpc.estimation.eso import (
+    ESO,
+    DiscreteESO,
+    discrete_eso_gains,
+    discrete_eso_gains_closed_form,
+    discrete_eso_model,
+    eso_gains,
+    eso_model,
+    settling_time_pole,
+    thesis_quadrotor_esos,
+)
+
+__all__ = [
+    "ESO",
+    "DiscreteESO",
+    "DisturbanceObserver",
+    "discrete_eso_gains",
+    "discrete_eso_gains_closed_form",
+    "discrete_eso_model",
+    "eso_gains",
+    "eso_model",
+    "settling_time_pole",
+    "thesis_quadrotor_esos",
+]

@@ -1,0 +1,192 @@
+"""The quadrotor control architectures of thesis Section 3.3.
+
+* :class:`SISOController` — scheme 2 (3.3.2, Fig. 3.4): outer MPCs on x and y (3.19–3.20)
+  produce the pitch and roll references of inner MPCs on θ and φ (3.21–3.22); inner MPCs
+  on ψ (3.23) and z (3.24) track the trajectory's yaw and altitude. Their outputs
+  ``[F, τx, τy, τz]`` are mixed into rotor commands (2.37).
+* :class:`CascadeController` — scheme 1 (3.3.1, Fig. 3.3): an outer MPC on
+  ``[x, ẋ, y, ẏ, z]`` (3.17) produces θ, φ and ż references for an inner MPC on
+  ``[ż, φ, θ, ψ, φ̇, θ̇, ψ̇]`` (3.18) whose inputs are the rotor commands.
+
+A controller does not depend on the simulator: ``reset(x0, t0)``, then
+``update(t, x, reference)`` at any rate; each loop and estimator keeps its own timing from
+``t`` and ticks at exactly ``t0 + k·Ts``. Between ticks the last command is held. Inner
+loops receive the outer loops' plans, sampled on their own horizon, as reference preview;
+outer loops receive the trajectory's preview.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import ClassVar
+
+import numpy as np
+
+from quadmpc.control.estimators import applied_loop_input, make_estimator
+from quadmpc.control.loops import MPCLoop
+from quadmpc.dynamics import Quadrotor
+from quadmpc.reference import Reference, ReferenceSample
+from quadmpc.scenario import ControllerConfig
+
+
+@dataclass(frozen=True)
+class Command:
+    """What a controller asks of the vehicle.
+
+    Attributes
+    ----------
+    t : float
+        Time of the update that produced it.
+    U : numpy.ndarray, shape (4,)
+        Body inputs ``[F, τx, τy, τz]`` actually produced by ``w``.
+    w : numpy.ndarray, shape (4,)
+        Rotor commands, always within the vehicle's limits.
+    saturated : numpy.ndarray of bool, shape (4,)
+        Which rotors the mixer had to clip.
+    """
+
+    t: float
+    U: np.ndarray
+    w: np.ndarray
+    saturated: np.ndarray
+
+
+def yaw_rotate(tilt_x: np.ndarray, tilt_y: np.ndarray, psi: float) -> tuple[np.ndarray, np.ndarray]:
+    """Body pitch/roll that give the outer loops' world tilts at heading ψ.
+
+    The x and y models (ẍ = g·θ_x, ÿ = −g·φ_y) hold at ψ = 0; at heading ψ the linearized
+    accelerations are ẍ = g(θ cψ + φ sψ), ÿ = g(θ sψ − φ cψ), solved here for (θ, φ).
+    """
+    c, s = math.cos(psi), math.sin(psi)
+    return c * tilt_x - s * tilt_y, s * tilt_x + c * tilt_y
+
+
+def _base_period(periods: list[float]) -> float:
+    """Largest period of which every given period is an integer multiple."""
+    fracs = [Fraction(p).limit_denominator(10**6) for p in periods]
+    num = 0
+    den = 1
+    for f in fracs:
+        den = den * f.denominator // math.gcd(den, f.denominator)
+    for f in fracs:
+        num = math.gcd(num, f.numerator * (den // f.denominator))
+    return num / den
+
+
+class QuadController:
+    """Shared machinery of the architectures: loops, estimator, timing, mixing, logs."""
+
+    outer_names: tuple[str, ...] = ()
+    inner_names: tuple[str, ...] = ()
+
+    def __init__(self, quad: Quadrotor, cfg: ControllerConfig) -> None:
+        self.quad = quad
+        self.cfg = cfg
+        self.loops = {name: MPCLoop(name, cfg.loops[name], quad) for name in cfg.loops}
+        self.estimator = make_estimator(quad, cfg.estimator, self.loops)
+        self.periods = [lp.cfg.Ts for lp in self.loops.values()] + list(self.estimator.periods)
+        self.base_period = _base_period(self.periods)
+        self._x0, self._w0 = quad.hover()
+        self._hold(self._w0, 0.0)
+
+    def _hold(self, w: np.ndarray, t: float) -> None:
+        w_sat, sat = self.quad.saturate(w)
+        self.command = Command(t, self.quad.M @ w_sat, w_sat, sat)
+
+    def reset(self, x0: np.ndarray, t0: float = 0.0) -> None:
+        """Restart every loop and estimator at time ``t0`` from state ``x0``."""
+        for loop in self.loops.values():
+            loop.reset(t0)
+        self._hold(self._w0, t0)
+        self.estimator.reset(t0, np.asarray(x0, dtype=float), self.command.U)
+
+    def _loop_d(self, loop: MPCLoop, x: np.ndarray) -> np.ndarray:
+        u_prev = applied_loop_input(loop, self.command.U, self.command.w)
+        return self.estimator.loop_disturbance(loop, x, u_prev)
+
+    def update(self, t: float, x: np.ndarray, reference: Reference) -> Command:
+        """Run whatever is due at time ``t`` for the measured state ``x``; return the command."""
+        x = np.asarray(x, dtype=float)
+        self.estimator.update(t, x, self.command.U)
+        for name in self.outer_names:
+            loop = self.loops[name]
+            if loop.schedule.due(t):
+                self._solve_outer(loop, t, x, reference)
+        due = [self.loops[n] for n in self.inner_names if self.loops[n].schedule.due(t)]
+        if due:
+            self._solve_inner(due, t, x, reference)
+        return self.command
+
+    def _solve_outer(self, loop: MPCLoop, t: float, x: np.ndarray, ref: Reference) -> None:
+        raise NotImplementedError
+
+    def _solve_inner(self, loops: list[MPCLoop], t: float, x: np.ndarray, ref: Reference) -> None:
+        raise NotImplementedError
+
+    def logs(self) -> dict[str, dict[str, np.ndarray]]:
+        """Per-loop solve logs as arrays."""
+        return {name: loop.log.arrays() for name, loop in self.loops.items()}
+
+
+class SISOController(QuadController):
+    """Scheme 2: six SISO MPC loops (thesis 3.3.2, 3.19–3.24, Table 3.3)."""
+
+    outer_names = ("x", "y")
+    inner_names = ("theta", "phi", "psi", "z")
+    _POS: ClassVar[dict[str, int]] = {"x": 0, "y": 1, "z": 2}
+
+    def _solve_outer(self, loop: MPCLoop, t: float, x: np.ndarray, ref: Reference) -> None:
+        s = ref.sample(t + loop.preview_offsets)
+        loop.solve(t, x, s.pos[:, self._POS[loop.name], None], self._loop_d(loop, x))
+
+    def _solve_inner(self, loops: list[MPCLoop], t: float, x: np.ndarray, ref: Reference) -> None:
+        U = self.command.U.copy()
+        # One reference sample per horizon grid shared by the loops that tick now.
+        samples: dict[tuple[float, int], ReferenceSample] = {}
+        for loop in loops:
+            times = t + loop.preview_offsets
+            if loop.name in ("theta", "phi"):
+                tx = self.loops["x"].plan_at(times)[:, 0]
+                ty = self.loops["y"].plan_at(times)[:, 0]
+                if self.cfg.yaw_compensation:
+                    tx, ty = yaw_rotate(tx, ty, x[8])
+                r = (tx if loop.name == "theta" else ty)[:, None]
+            else:
+                key = (loop.cfg.Ts, loop.cfg.N)
+                if key not in samples:
+                    samples[key] = ref.sample(times)
+                s = samples[key]
+                r = s.yaw[:, None] if loop.name == "psi" else s.pos[:, 2, None]
+            sol = loop.solve(t, x, r, self._loop_d(loop, x))
+            U[{"z": 0, "phi": 1, "theta": 2, "psi": 3}[loop.name]] = sol.u0[0]
+        self._hold(self.quad.mix(U), t)
+
+
+class CascadeController(QuadController):
+    """Scheme 1: outer MPC (3.17, Table 3.1) and inner MPC on rotor commands (3.18, 3.2)."""
+
+    outer_names = ("outer",)
+    inner_names = ("inner",)
+
+    def _solve_outer(self, loop: MPCLoop, t: float, x: np.ndarray, ref: Reference) -> None:
+        s = ref.sample(t + loop.preview_offsets)
+        loop.solve(t, x, s.pos, self._loop_d(loop, x))
+
+    def _solve_inner(self, loops: list[MPCLoop], t: float, x: np.ndarray, ref: Reference) -> None:
+        (loop,) = loops
+        times = t + loop.preview_offsets
+        plan = self.loops["outer"].plan_at(times)  # columns θ, φ, ż
+        tx, ty = plan[:, 0], plan[:, 1]
+        if self.cfg.yaw_compensation:
+            tx, ty = yaw_rotate(tx, ty, x[8])
+        r = np.column_stack([plan[:, 2], ty, tx, ref.sample(times).yaw])
+        sol = loop.solve(t, x, r, self._loop_d(loop, x))
+        self._hold(sol.u0, t)
+
+
+def build_controller_from_config(quad: Quadrotor, cfg: ControllerConfig) -> QuadController:
+    """The architecture ``cfg.architecture`` for the vehicle ``quad``."""
+    cls = SISOController if cfg.architecture == "siso" else CascadeController
+    return cls(quad, cfg)

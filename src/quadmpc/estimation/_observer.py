@@ -1,0 +1,222 @@
+"""Shared machinery of the discrete observers: gain placement and the update equations.
+
+Both the Luenberger disturbance observer (thesis 3.28) and the discrete extended state
+observer (4.24, 4.26–4.27) are Luenberger observers of an augmented linear model
+``x(k+1) = A·x(k) + B·u(k)``, ``y(k) = C·x(k)``; they differ only in how that model is
+built. This module holds what they share.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+import scipy.signal
+
+from quadmpc._validate import as_array
+from quadmpc.errors import NonFiniteError, ParameterError, ShapeError
+
+Form = Literal["current", "prediction"]
+_FORMS = ("current", "prediction")
+
+# Relative singular-value threshold below which a rank test declares a direction lost.
+RANK_RTOL = 1e-9
+
+
+def vector(value: object, name: str, size: int) -> np.ndarray:
+    """Return ``value`` as a finite float vector of length ``size`` (a scalar if ``size == 1``)."""
+    arr = as_array(value, name)
+    if arr.ndim == 0 and size == 1:
+        arr = arr.reshape(1)
+    return as_array(arr, name, (size,))
+
+
+def check_form(form: str) -> Form:
+    """Return ``form`` if it is ``"current"`` or ``"prediction"``, else raise ParameterError."""
+    if form not in _FORMS:
+        raise ParameterError(f"form: expected one of {_FORMS}, got {form!r}")
+    return form  # type: ignore[return-value]
+
+
+def pole_array(value: object, name: str, count: int, *, discrete: bool) -> np.ndarray:
+    """Return ``count`` desired poles as a complex array; a scalar is a common pole.
+
+    Discrete poles must lie inside the unit circle, continuous ones in the open left
+    half-plane (an observer whose error grows is rejected).
+    """
+    try:
+        z = np.atleast_1d(np.asarray(value, dtype=complex))
+    except (TypeError, ValueError):
+        raise ShapeError(f"{name}: cannot be read as an array of poles") from None
+    if z.shape == (1,):
+        z = np.full(count, z[0])
+    if z.shape != (count,):
+        raise ShapeError(f"{name}: expected {count} poles or one common pole, got shape {z.shape}")
+    if not np.all(np.isfinite(z)):
+        raise NonFiniteError(f"{name}: contains NaN or infinity")
+    if discrete and np.any(np.abs(z) >= 1.0):
+        raise ParameterError(f"{name}: discrete poles must lie inside the unit circle, got {z}")
+    if not discrete and np.any(z.real >= 0.0):
+        raise ParameterError(f"{name}: continuous poles must have negative real parts, got {z}")
+    return z
+
+
+def observability_matrix(A: np.ndarray, C: np.ndarray) -> np.ndarray:
+    """Stack ``[C; C·A; …; C·A^(n−1)]``."""
+    rows = [C]
+    for _ in range(A.shape[0] - 1):
+        rows.append(rows[-1] @ A)
+    return np.vstack(rows)
+
+
+def numerical_rank(M: np.ndarray) -> int:
+    """Rank of ``M`` with singular values below ``RANK_RTOL·σ_max`` counted as zero."""
+    s = np.linalg.svd(M, compute_uv=False)
+    if s.size == 0 or s[0] == 0.0:
+        return 0
+    return int(np.sum(s > RANK_RTOL * s[0]))
+
+
+def real_polynomial(poles: np.ndarray) -> np.ndarray:
+    """Monic characteristic polynomial ``∏(λ − p_i)`` with real coefficients (highest first).
+
+    Raises
+    ------
+    ParameterError
+        If the poles are not closed under complex conjugation.
+    """
+    coeffs = np.poly(poles)
+    scale = max(1.0, float(np.max(np.abs(coeffs))))
+    if np.max(np.abs(np.imag(coeffs))) > 1e-9 * scale:
+        raise ParameterError(f"poles: complex poles must come in conjugate pairs, got {poles}")
+    return np.real(coeffs)
+
+
+def place_observer(A: np.ndarray, C: np.ndarray, poles: np.ndarray) -> np.ndarray:
+    """Observer gain ``L`` with ``eig(A − L·C) = poles`` (the design rule of 3.30 / 4.25).
+
+    If C has rank one (a single output), Ackermann's formula ``L = φ(A)·O⁻¹·e_n`` is used,
+    with φ the desired characteristic polynomial and O the observability matrix, because
+    it places poles of any multiplicity (the common triple pole of 4.34);
+    ``scipy.signal.place_poles`` cannot place a pole more often than rank(C). Otherwise
+    ``place_poles`` is applied to the dual pair (Aᵀ, Cᵀ).
+
+    Parameters
+    ----------
+    A : numpy.ndarray, shape (n, n)
+    C : numpy.ndarray, shape (p, n)
+    poles : numpy.ndarray, shape (n,)
+        Desired eigenvalues of ``A − L·C``.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, p)
+    """
+    n = A.shape[0]
+    # Work on an orthonormal basis of C's row space, so redundant outputs do not break
+    # place_poles: with C = U·Σ·Vᵀ, L_r placing (A, V_rᵀ) gives L = L_r·Σ_r⁻¹·U_rᵀ.
+    U, sv, Vh = np.linalg.svd(C, full_matrices=False)
+    r = numerical_rank(C)
+    C_r = Vh[:r]
+    to_outputs = (U[:, :r] / sv[:r]).T
+    if r == 1:
+        phi_A = np.zeros_like(A)
+        for c in real_polynomial(poles):
+            phi_A = phi_A @ A + c * np.eye(n)
+        e_n = np.zeros(n)
+        e_n[-1] = 1.0
+        L_r = (phi_A @ np.linalg.solve(observability_matrix(A, C_r), e_n)).reshape(n, 1)
+    else:
+        try:
+            result = scipy.signal.place_poles(A.T, C_r.T, poles)
+        except ValueError as exc:
+            raise ParameterError(f"poles: pole placement failed ({exc})") from None
+        L_r = np.asarray(result.gain_matrix, dtype=float).T
+    return L_r @ to_outputs
+
+
+class DiscreteLuenberger:
+    """Discrete Luenberger observer in prediction (4.24) or current (4.26–4.27) form.
+
+    ``update(y(k), u(k−1))`` is called once per sample with the newest measurement and
+    the input applied during the previous sample period. It first forms the prior
+    ``x̂(k|k−1) = A·x̂(k−1) + B·u(k−1) [+ L·(y(k−1) − C·x̂(k−1|k−2)) in prediction form]``
+    and then returns
+
+    * current form: ``x̂(k|k) = x̂(k|k−1) + L·(y(k) − C·x̂(k|k−1))`` (4.26–4.27), error
+      dynamics ``A − L·C·A`` (4.28);
+    * prediction form: ``x̂(k|k−1)``, which uses measurements up to ``y(k−1)`` only; y(k)
+      is kept for the next call (3.28, 4.24), error dynamics ``A − L·C`` (3.30, 4.25).
+
+    On the first call after construction or :meth:`reset` there is no previous sample:
+    the prior is the initial estimate and ``u_prev`` is only validated.
+    """
+
+    def __init__(
+        self,
+        A: np.ndarray,
+        B: np.ndarray,
+        C: np.ndarray,
+        L: np.ndarray,
+        form: Form,
+        x0: object | None,
+    ) -> None:
+        self._A, self._B, self._C, self._L = A, B, C, L
+        self._form = form
+        self._x0 = np.zeros(A.shape[0]) if x0 is None else vector(x0, "x0", A.shape[0])
+        self.reset()
+
+    @property
+    def form(self) -> Form:
+        """``"current"`` (4.26–4.27) or ``"prediction"`` (4.24)."""
+        return self._form
+
+    @property
+    def matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Copies of the observer's model ``(A, B, C)``."""
+        return self._A.copy(), self._B.copy(), self._C.copy()
+
+    @property
+    def error_matrix(self) -> np.ndarray:
+        """Estimation-error transition matrix: ``A − L·C·A`` (4.28) or ``A − L·C`` (4.25)."""
+        LC = self._L @ self._C
+        return self._A - LC @ self._A if self._form == "current" else self._A - LC
+
+    @property
+    def estimate(self) -> np.ndarray:
+        """Copy of the latest full estimate x̂."""
+        return self._x.copy()
+
+    def reset(self, x0: object | None = None) -> None:
+        """Restart from ``x0`` (default: the initial estimate given at construction)."""
+        self._x = self._x0.copy() if x0 is None else vector(x0, "x0", self._A.shape[0])
+        self._innovation: np.ndarray | None = None
+
+    def update(self, y: object, u_prev: object) -> np.ndarray:
+        """Process the measurement ``y(k)`` and the previous input ``u(k−1)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Copy of the new estimate (see the class docstring for which one each form gives).
+
+        Raises
+        ------
+        NonFiniteError, ShapeError
+            If ``y`` or ``u_prev`` contains NaN/inf or has the wrong length.
+        """
+        y = vector(y, "y", self._C.shape[0])
+        u_prev = vector(u_prev, "u_prev", self._B.shape[1])
+        if self._innovation is not None:
+            prior = self._A @ self._x + self._B @ u_prev
+            if self._form == "prediction":
+                prior = prior + self._L @ self._innovation
+        else:
+            prior = self._x
+        innovation = y - self._C @ prior
+        if self._form == "current":
+            self._x = prior + self._L @ innovation
+        else:
+            self._x = prior
+        self._innovation = innovation
+        return self._x.copy()

@@ -1,0 +1,528 @@
+"""Scenario files: one validated schema for presets and users' files (YAML or TOML).
+
+A scenario says which vehicle flies which reference under which disturbances with which
+controller, for how long, on which seed. Everything is validated before anything runs:
+unknown fields are errors, and every error names its field path, the value and what is
+allowed (:class:`~quadmpc.errors.ConfigError`). Files are read with safe loaders only.
+
+Angles may be written in degrees wherever a bound or angle is expected, as a string:
+``"10 deg"`` or ``"15 deg/s"``; plain numbers are SI (radians, metres, newtons).
+
+The presets in ``quadmpc/scenarios/`` are files of this same schema; ``--set``-style
+overrides address any field by its dotted path (``controller.loops.x.N=20``).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import re
+import tomllib
+from collections.abc import Mapping
+from importlib import resources
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import yaml
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+
+from quadmpc.errors import ConfigError, ParameterError
+from quadmpc.linearize import SUBSYSTEMS
+from quadmpc.params import QuadParams
+
+NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]*$"
+_UNITS = {"deg": math.pi / 180, "deg/s": math.pi / 180, "rad": 1.0, "rad/s": 1.0}
+
+
+def _quantity(value: Any) -> Any:
+    """Turn ``"10 deg"`` / ``"15 deg/s"`` into radians; leave numbers alone."""
+    if isinstance(value, str):
+        m = re.fullmatch(r"\s*([-+]?[0-9.eE+-]+)\s*([a-z/]+)\s*", value)
+        if not m or m.group(2) not in _UNITS:
+            raise ValueError(
+                f"expected a number or '<number> deg' / '<number> deg/s', got {value!r}"
+            )
+        try:
+            return float(m.group(1)) * _UNITS[m.group(2)]
+        except ValueError:
+            raise ValueError(f"not a number: {m.group(1)!r}") from None
+    return value
+
+
+Quantity = Annotated[float, BeforeValidator(_quantity), Field(allow_inf_nan=False)]
+PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class VehicleConfig(_Model):
+    """Vehicle preset and field overrides (see :class:`~quadmpc.params.QuadParams`)."""
+
+    preset: str = "thesis"
+    overrides: dict[str, Any] = Field(default_factory=dict)
+
+    @model_validator(mode="after")
+    def _check(self) -> VehicleConfig:
+        self.params()  # raises a ParameterError naming the field
+        return self
+
+    def params(self) -> QuadParams:
+        """The validated vehicle parameters."""
+        over = dict(self.overrides)
+        if "drag" in over:
+            over["drag"] = tuple(over["drag"])
+        return QuadParams.preset(self.preset).replace(**over)
+
+
+class PlantConfig(_Model):
+    """Plant integration and the termination limits of a run."""
+
+    dt: PosFloat = 0.001
+    """RK4 step of the plant (s)."""
+    max_distance: PosFloat = 1000.0
+    """A run stops as diverged when the vehicle is farther than this from the origin (m)."""
+    max_tilt: Quantity = Field(default=math.radians(85.0), gt=0)
+    """A run stops as diverged when |roll| or |pitch| exceeds this (rad or "… deg")."""
+
+
+class LoopConfig(_Model):
+    """One MPC loop: sample time, horizons, weights and constraints (3.2–3.16)."""
+
+    Ts: PosFloat
+    N: Annotated[int, Field(ge=1, le=500)]
+    Nu: Annotated[int, Field(ge=1)] | None = None
+    Q: PosFloat | list[Annotated[float, Field(ge=0, allow_inf_nan=False)]]
+    R: PosFloat | list[PosFloat]
+    bounds: dict[str, tuple[Quantity, Quantity]] = Field(default_factory=dict)
+    """Bounds by state or input name; inputs left out get the vehicle's physical limits."""
+    rate_bounds: dict[str, tuple[Quantity, Quantity]] = Field(default_factory=dict)
+    """Bounds on the input change per sample (3.2), by input name."""
+    soft: bool = True
+    """State bounds soft (exact-penalty slack) or hard."""
+
+    @model_validator(mode="after")
+    def _check(self) -> LoopConfig:
+        if self.Nu is not None and self.Nu > self.N:
+            raise ValueError(f"Nu = {self.Nu} must not exceed N = {self.N}")
+        for key, (lo, hi) in {**self.bounds, **self.rate_bounds}.items():
+            if lo > hi:
+                raise ValueError(f"bound {key!r}: lower {lo} > upper {hi}")
+        return self
+
+
+def _siso_defaults() -> dict[str, dict[str, Any]]:
+    outer = {"Ts": 0.3, "N": 30, "Q": 10.0, "R": 1000.0}
+    inner = {"Ts": 0.1, "N": 10}
+    tilt = ("-10 deg", "10 deg")
+    tilt_rate = ("-15 deg/s", "15 deg/s")
+    return {
+        "x": {**outer, "bounds": {"x": (-5, 5), "vx": (-2, 2), "theta": tilt}},
+        "y": {**outer, "bounds": {"y": (-5, 5), "vy": (-2, 2), "phi": tilt}},
+        "theta": {**inner, "Q": 1000.0, "R": 0.01, "bounds": {"theta": tilt, "q": tilt_rate}},
+        "phi": {**inner, "Q": 1000.0, "R": 0.01, "bounds": {"phi": tilt, "p": tilt_rate}},
+        "psi": {**inner, "Q": 10.0, "R": 0.1, "bounds": {"r": ("-60 deg/s", "60 deg/s")}},
+        "z": {**inner, "Q": 500.0, "R": 0.01, "bounds": {"z": (-1, 4), "vz": (-1, 1)}},
+    }
+
+
+def _cascade_defaults() -> dict[str, dict[str, Any]]:
+    tilt = ("-10 deg", "10 deg")
+    tilt_rate = ("-15 deg/s", "15 deg/s")
+    return {
+        "outer": {
+            "Ts": 0.3,
+            "N": 30,
+            "Q": [1.0, 1.0, 50.0],
+            "R": 100.0,
+            "bounds": {
+                "x": (-5, 5),
+                "y": (-5, 5),
+                "z": (-1, 4),
+                "theta": tilt,
+                "phi": tilt,
+                "vz": (-1, 1),
+            },
+        },
+        "inner": {
+            "Ts": 0.1,
+            "N": 10,
+            "Q": [50.0, 150.0, 150.0, 0.01],
+            "R": 0.1,
+            "bounds": {
+                "vz": (-1, 1),
+                "phi": tilt,
+                "theta": tilt,
+                "p": tilt_rate,
+                "q": tilt_rate,
+                "r": ("-60 deg/s", "60 deg/s"),
+            },
+        },
+    }
+
+
+LOOP_DEFAULTS = {"siso": _siso_defaults, "cascade": _cascade_defaults}
+# Which subsystem each loop uses, and which of its states are the loop's outputs.
+LOOP_SUBSYSTEM = {
+    "x": "x",
+    "y": "y",
+    "z": "z",
+    "phi": "phi",
+    "theta": "theta",
+    "psi": "psi",
+    "outer": "scheme1-outer",
+    "inner": "scheme1-inner",
+}
+LOOP_OUTPUTS = {
+    "x": ("x",),
+    "y": ("y",),
+    "z": ("z",),
+    "phi": ("phi",),
+    "theta": ("theta",),
+    "psi": ("psi",),
+    "outer": ("x", "y", "z"),
+    "inner": ("vz", "phi", "theta", "psi"),
+}
+ESTIMATED_CHANNELS = ("x", "y", "z", "phi", "theta", "psi")
+
+
+class ESOConfig(_Model):
+    """Discrete extended state observers (4.24–4.34, 4.39)."""
+
+    Ts: PosFloat = 0.01
+    T_r: PosFloat = 2.0
+    """Closed-loop 2 % settling time that sets s_CL = −6/T_r (4.22)."""
+    k_eso: PosFloat = 5.0
+    """Observer pole factor: s_ESO = k_eso·s_CL (4.23)."""
+    form: Literal["current", "prediction"] = "current"
+
+
+class LuenbergerConfig(_Model):
+    """Luenberger observer on the disturbance-augmented loop model (3.25–3.30)."""
+
+    pole: Annotated[float, Field(gt=0, lt=1)] = 0.6
+    """Discrete observer poles are spread around this radius (inside the unit circle)."""
+
+
+class EstimatorConfig(_Model):
+    """Which disturbance estimator feeds the MPC prediction model (3.25, 4.38)."""
+
+    kind: Literal["none", "luenberger", "eso"] = "none"
+    channels: tuple[Literal["x", "y", "z", "phi", "theta", "psi"], ...] = (
+        "z",
+        "phi",
+        "theta",
+        "psi",
+    )
+    """Channels estimated; the thesis estimates z, φ, θ, ψ; add x, y for offset-free x/y."""
+    eso: ESOConfig = Field(default_factory=ESOConfig)
+    luenberger: LuenbergerConfig = Field(default_factory=LuenbergerConfig)
+
+    @field_validator("channels")
+    @classmethod
+    def _unique(cls, v: tuple[str, ...]) -> tuple[str, ...]:
+        if len(set(v)) != len(v):
+            raise ValueError(f"channels repeat: {list(v)}")
+        return v
+
+
+class ControllerConfig(_Model):
+    """The control architecture, its MPC loops and its estimator."""
+
+    architecture: Literal["siso", "cascade"] = "siso"
+    """``siso``: scheme 2 (3.3.2), six SISO loops; ``cascade``: scheme 1 (3.3.1)."""
+    loops: dict[str, LoopConfig]
+    estimator: EstimatorConfig = Field(default_factory=EstimatorConfig)
+    yaw_compensation: bool = True
+    """Rotate the outer loops' tilt commands by the current yaw (exact at any heading)."""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _merge_defaults(cls, data: Any) -> Any:
+        if not isinstance(data, Mapping):
+            return data
+        data = dict(data)
+        arch = data.get("architecture", "siso")
+        if arch not in LOOP_DEFAULTS:
+            return data  # the Literal check reports it
+        loops = LOOP_DEFAULTS[arch]()
+        given = data.get("loops") or {}
+        if not isinstance(given, Mapping):
+            raise ValueError("loops: expected a mapping of loop name to settings")
+        for name, cfg in given.items():
+            if name not in loops:
+                raise ValueError(
+                    f"loops: unknown loop {name!r} for architecture {arch!r}; "
+                    f"allowed: {', '.join(loops)}"
+                )
+            if isinstance(cfg, LoopConfig):
+                cfg = cfg.model_dump()
+            if not isinstance(cfg, Mapping):
+                raise ValueError(f"loops.{name}: expected a mapping")
+            loops[name] = {**loops[name], **cfg}
+        data["loops"] = loops
+        return data
+
+    @model_validator(mode="after")
+    def _check_names(self) -> ControllerConfig:
+        for loop, cfg in self.loops.items():
+            states, inputs = SUBSYSTEMS[LOOP_SUBSYSTEM[loop]]
+            for key in cfg.bounds:
+                if key not in states and key not in inputs:
+                    raise ValueError(
+                        f"loops.{loop}.bounds: unknown name {key!r}; allowed: "
+                        f"{', '.join(states + inputs)}"
+                    )
+            for key in cfg.rate_bounds:
+                if key not in inputs:
+                    raise ValueError(
+                        f"loops.{loop}.rate_bounds: unknown input {key!r}; allowed: "
+                        f"{', '.join(inputs)}"
+                    )
+            n_out = len(LOOP_OUTPUTS[loop])
+            if isinstance(cfg.Q, list) and len(cfg.Q) != n_out:
+                raise ValueError(f"loops.{loop}.Q: expected {n_out} weights, got {len(cfg.Q)}")
+            if isinstance(cfg.R, list) and len(cfg.R) != len(inputs):
+                raise ValueError(
+                    f"loops.{loop}.R: expected {len(inputs)} weights, got {len(cfg.R)}"
+                )
+        return self
+
+
+class InitialConfig(_Model):
+    """Initial state: at rest at the reference's start point unless given."""
+
+    position: tuple[float, float, float] | None = None
+    yaw: Quantity = 0.0
+
+
+class QuadrotorScenario(_Model):
+    """A closed-loop quadrotor flight (thesis Chapter 3 and Section 4.7)."""
+
+    kind: Literal["quadrotor"] = "quadrotor"
+    name: Annotated[str, Field(pattern=NAME_PATTERN, max_length=100)]
+    description: str = ""
+    figure: str | None = None
+    """The thesis figure(s) this scenario reproduces, e.g. ``"4.13"``."""
+    duration: PosFloat
+    seed: Annotated[int, Field(ge=0)] = 0
+    vehicle: VehicleConfig = Field(default_factory=VehicleConfig)
+    plant: PlantConfig = Field(default_factory=PlantConfig)
+    controller: ControllerConfig = Field(default_factory=lambda: ControllerConfig(loops={}))
+    reference: dict[str, Any]
+    """``kind`` plus that kind's parameters (see :mod:`quadmpc.reference`)."""
+    disturbances: list[dict[str, Any]] = Field(default_factory=list)
+    """Each ``kind`` plus parameters (see :mod:`quadmpc.disturbances`)."""
+    initial: InitialConfig = Field(default_factory=InitialConfig)
+
+    @model_validator(mode="after")
+    def _check_parts(self) -> QuadrotorScenario:
+        self.make_reference()
+        self.make_disturbances()
+        return self
+
+    def make_reference(self) -> Any:
+        """Build the reference object described by ``reference``."""
+        from quadmpc.reference import make_reference
+
+        params = dict(self.reference)
+        kind = params.pop("kind", None)
+        if kind is None:
+            raise ValueError("reference.kind: missing")
+        try:
+            return make_reference(kind, **params)
+        except ParameterError as exc:
+            raise ValueError(f"reference: {exc}") from None
+
+    def make_disturbances(self) -> list:
+        """Build the disturbance objects described by ``disturbances``."""
+        from quadmpc.disturbances import make_disturbance
+
+        out = []
+        for i, spec in enumerate(self.disturbances):
+            params = dict(spec)
+            kind = params.pop("kind", None)
+            if kind is None:
+                raise ValueError(f"disturbances.{i}.kind: missing")
+            try:
+                out.append(make_disturbance(kind, **params))
+            except ParameterError as exc:
+                raise ValueError(f"disturbances.{i}: {exc}") from None
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fully resolved scenario as plain data (for ``scenario.yaml``)."""
+        return self.model_dump(mode="json")
+
+
+class LadrcScenario(_Model):
+    """A thesis Chapter 4 LADRC experiment on the second-order process (4.12)."""
+
+    kind: Literal["ladrc"]
+    name: Annotated[str, Field(pattern=NAME_PATTERN, max_length=100)]
+    description: str = ""
+    figure: str | None = None
+    experiment: Literal["continuous", "discrete", "robustness"]
+    params: dict[str, Any] = Field(default_factory=dict)
+    """Keyword arguments of the experiment runner in :mod:`quadmpc.adrc_examples`."""
+    seed: Annotated[int, Field(ge=0)] = 0
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fully resolved scenario as plain data."""
+        return self.model_dump(mode="json")
+
+
+Scenario = QuadrotorScenario | LadrcScenario
+
+
+# -- loading ---------------------------------------------------------------------------------
+def _format_validation_error(exc: ValidationError) -> str:
+    lines = []
+    for err in exc.errors():
+        path = ".".join(str(p) for p in err["loc"] if not str(p).startswith("function-"))
+        msg = err["msg"].removeprefix("Value error, ")
+        got = err.get("input")
+        shown = "" if isinstance(got, dict | list) else f" (got {got!r})"
+        lines.append(f"{path or '<root>'}: {msg}{shown}")
+    return "\n".join(lines)
+
+
+def scenario_from_dict(data: Mapping[str, Any]) -> Scenario:
+    """Validate plain data into a :data:`Scenario`; raise :class:`ConfigError` if invalid."""
+    if not isinstance(data, Mapping):
+        got = type(data).__name__
+        raise ConfigError(f"scenario: expected a mapping at the top level, got {got}")
+    model = LadrcScenario if data.get("kind") == "ladrc" else QuadrotorScenario
+    try:
+        return model.model_validate(dict(data))
+    except ValidationError as exc:
+        raise ConfigError(_format_validation_error(exc)) from None
+    except ParameterError as exc:
+        raise ConfigError(str(exc)) from None
+
+
+def read_scenario_file(path: Path) -> dict[str, Any]:
+    """Read a YAML or TOML file with a safe loader (no Python object tags)."""
+    suffix = path.suffix.lower()
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
+    try:
+        if suffix == ".toml":
+            data = tomllib.loads(text)
+        elif suffix in (".yaml", ".yml"):
+            data = yaml.safe_load(text)
+        else:
+            raise ConfigError(f"{path}: unknown scenario file type {suffix!r} (use .yaml or .toml)")
+    except (yaml.YAMLError, tomllib.TOMLDecodeError) as exc:
+        raise ConfigError(f"{path}: malformed file: {exc}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping at the top level")
+    return data
+
+
+def _preset_dir() -> Any:
+    return resources.files("quadmpc") / "scenarios"
+
+
+def list_scenarios() -> list[dict[str, str]]:
+    """The preset scenarios: name, figure and description of each, sorted by name."""
+    out = []
+    for entry in sorted(_preset_dir().iterdir(), key=lambda e: e.name):
+        if entry.name.endswith((".yaml", ".toml")):
+            data = read_scenario_file(Path(str(entry)))
+            out.append(
+                {
+                    "name": data.get("name", ""),
+                    "figure": str(data.get("figure") or ""),
+                    "description": data.get("description", ""),
+                    "file": entry.name,
+                }
+            )
+    return out
+
+
+def _resolve(name_or_path: str | Path) -> Path:
+    path = Path(name_or_path)
+    if path.suffix.lower() in (".yaml", ".yml", ".toml"):
+        if not path.is_file():
+            raise ConfigError(f"{path}: no such scenario file")
+        return path
+    name = str(name_or_path)
+    if not re.fullmatch(NAME_PATTERN, name) or ".." in name:
+        raise ConfigError(
+            f"{name!r} is neither a scenario file (.yaml/.toml) nor a preset name "
+            "(letters, digits, '.', '_', '-')"
+        )
+    for suffix in (".yaml", ".toml"):
+        entry = _preset_dir() / f"{name}{suffix}"
+        if entry.is_file():
+            return Path(str(entry))
+    known = ", ".join(s["name"] for s in list_scenarios())
+    raise ConfigError(f"unknown scenario {name!r}; presets: {known}")
+
+
+def set_path(data: dict[str, Any], dotted: str, value: Any) -> None:
+    """Set ``data[a][b][c] = value`` for ``dotted = "a.b.c"`` (list indices allowed).
+
+    Intermediate mappings are created where missing, so that the schema (which forbids
+    unknown fields) is the one to say whether the path exists.
+    """
+    if not dotted or any(not part for part in dotted.split(".")):
+        raise ConfigError(f"override {dotted!r}: empty path component")
+    node: Any = data
+    parts = dotted.split(".")
+    for i, part in enumerate(parts):
+        last = i == len(parts) - 1
+        where = ".".join(parts[: i + 1])
+        if isinstance(node, list):
+            if not part.isdigit() or int(part) >= len(node):
+                raise ConfigError(f"override {dotted!r}: {where} is not an index of the list")
+            if last:
+                node[int(part)] = value
+            else:
+                node = node[int(part)]
+        elif isinstance(node, dict):
+            if last:
+                node[part] = value
+            else:
+                if node.get(part) is None:
+                    node[part] = {}
+                node = node[part]
+        else:
+            raise ConfigError(f"override {dotted!r}: {where} is not a mapping or list")
+
+
+def load_scenario(
+    name_or_path: str | Path,
+    overrides: Mapping[str, Any] | None = None,
+    **kw: Any,
+) -> Scenario:
+    """Load a preset by name or a scenario file by path, apply overrides, validate.
+
+    Parameters
+    ----------
+    name_or_path
+        A preset name (see :func:`list_scenarios`) or a ``.yaml`` / ``.toml`` path.
+    overrides
+        Dotted paths to values, e.g. ``{"controller.estimator.kind": "eso"}``.
+    **kw
+        More overrides; ``__`` stands for ``.`` (``duration=5``,
+        ``controller__estimator__kind="eso"``).
+    """
+    data = copy.deepcopy(read_scenario_file(_resolve(name_or_path)))
+    merged = dict(overrides or {})
+    merged.update({k.replace("__", "."): v for k, v in kw.items()})
+    for dotted, value in merged.items():
+        set_path(data, dotted, value)
+    return scenario_from_dict(data)

@@ -1,0 +1,10 @@
+name: thesis-fig-3.10
+figure: "3.10"
+description: Scheme 2 (SISO MPC), pseudo-sinusoidal reference, no disturbance
+duration: 60.0
+seed: 1
+vehicle: {preset: thesis}
+controller:
+  architecture: siso
+  estimator: {kind: none}
+reference: {kind: pseudo-sine}

@@ -1,0 +1,12 @@
+name: thesis-fig-3.16
+figure: "3.16"
+description: Scheme 2 with Luenberger disturbance estimators, circle in 3D under random wind
+duration: 40.0
+seed: 1
+vehicle: {preset: thesis}
+controller:
+  architecture: siso
+  estimator: {kind: luenberger}
+reference: {kind: circle, center: [0.0, 0.0, 1.0], radius: 1.5, period: 20.0, climb_time: 5.0, entry_time: 5.0}
+disturbances:
+  - {kind: random-wind}

@@ -1,0 +1,12 @@
+name: thesis-fig-4.11
+figure: "4.11"
+description: Scheme 2 with four discrete ESOs (4.6-4.7), pseudo-sinusoidal reference, random wind
+duration: 60.0
+seed: 1
+vehicle: {preset: thesis}
+controller:
+  architecture: siso
+  estimator: {kind: eso}
+reference: {kind: pseudo-sine}
+disturbances:
+  - {kind: random-wind}

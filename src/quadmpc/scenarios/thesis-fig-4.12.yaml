@@ -1,0 +1,12 @@
+name: thesis-fig-4.12
+figure: "4.12"
+description: Disturbances true vs estimated by the discrete ESOs (run of Fig. 4.11)
+duration: 60.0
+seed: 1
+vehicle: {preset: thesis}
+controller:
+  architecture: siso
+  estimator: {kind: eso}
+reference: {kind: pseudo-sine}
+disturbances:
+  - {kind: random-wind}
