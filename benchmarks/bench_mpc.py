@@ -16,9 +16,9 @@ import cvxpy as cp
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "mpc"))
-from thesis_loops import thesis_loops  # noqa: E402
+from thesis_loops import thesis_loops
 
-from quadmpc.mpc import LinearMPC  # noqa: E402
+from quadmpc.mpc import LinearMPC
 
 STEPS = 200
 CVXPY_STEPS = 40  # CVXPY is ~1000× slower; its median over fewer states is enough

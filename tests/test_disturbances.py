@@ -167,6 +167,7 @@ def test_every_kind_gives_shape_n_by_6_and_a_one_line_description(kind):
         ("step", {"t0": 3.0, "t1": 2.0}, ParameterError, "t1"),
         ("step", {"t0": math.nan}, NonFiniteError, "t0"),
         ("sinusoidal-gust", {"duration": -1.0}, ParameterError, "duration"),
+        ("sum", {}, ParameterError, "components"),
         ("sum", {"components": []}, ParameterError, "components"),
         ("sum", {"components": [{"value": 1.0}]}, ParameterError, r"components\[0\]"),
         (

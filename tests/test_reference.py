@@ -273,6 +273,8 @@ def test_describe_is_one_line_naming_the_kind():
         ),
         ("step", {"setpoints": [(1.0, (0, 0), 0.0)]}, ShapeError, r"setpoints\[0\].position"),
         ("step", {"setpoints": [(1.0, (0, 0, 1))]}, ParameterError, r"setpoints\[0\]"),
+        ("step", {"setpoints": 3.0}, ParameterError, "setpoints: expected a non-empty list"),
+        ("step", {"setpoints": []}, ParameterError, "setpoints: expected a non-empty list"),
         ("waypoints", {"waypoints": [[0, 0, 0]]}, ParameterError, "waypoints"),
         ("waypoints", {"waypoints": [[0, 0], [1, 1]]}, ShapeError, "waypoints"),
         (

@@ -3,10 +3,23 @@
 The public names are re-exported here; see README.md for a tour.
 """
 
+from quadmpc.control import build_controller
 from quadmpc.dynamics import Quadrotor
 from quadmpc.linearize import zoh
 from quadmpc.params import QuadParams
+from quadmpc.scenario import list_scenarios, load_scenario
+from quadmpc.sim import SimResult, simulate
 
 __version__ = "0.1.0"
 
-__all__ = ["QuadParams", "Quadrotor", "__version__", "zoh"]
+__all__ = [
+    "QuadParams",
+    "Quadrotor",
+    "SimResult",
+    "__version__",
+    "build_controller",
+    "list_scenarios",
+    "load_scenario",
+    "simulate",
+    "zoh",
+]

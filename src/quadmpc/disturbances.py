@@ -297,7 +297,7 @@ class Sum(Disturbance):
 
     kind = "sum"
 
-    def __init__(self, *, components: Sequence[Disturbance | Mapping[str, Any]]) -> None:
+    def __init__(self, *, components: Sequence[Disturbance | Mapping[str, Any]] = ()) -> None:
         if isinstance(components, Mapping | str) or len(components) == 0:
             raise ParameterError("components: expected a non-empty list of disturbances")
         parts: list[Disturbance] = []

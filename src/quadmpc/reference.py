@@ -103,6 +103,10 @@ def _scalar(value: object, name: str) -> float:
     return float(as_array(value, name, ()))
 
 
+def _is_list(value: object) -> bool:
+    return isinstance(value, Sequence | np.ndarray) and not isinstance(value, str)
+
+
 def _angle_deg(rad: float) -> str:
     return f"{math.degrees(rad):.3g}°"
 
@@ -217,12 +221,12 @@ class Step(Reference):
 
     @staticmethod
     def _parse_setpoints(setpoints: Sequence[Sequence[object]]) -> tuple[np.ndarray, np.ndarray]:
-        if len(setpoints) == 0:
-            raise ParameterError("setpoints: need at least one (time, position, yaw) entry")
+        if not _is_list(setpoints) or len(setpoints) == 0:
+            raise ParameterError("setpoints: expected a non-empty list of (time, position, yaw)")
         times, values = [], []
         for i, entry in enumerate(setpoints):
             name = f"setpoints[{i}]"
-            if isinstance(entry, str | bytes) or len(entry) != 3:
+            if not _is_list(entry) or len(entry) != 3:
                 raise ParameterError(f"{name}: expected (time, position, yaw), got {entry!r}")
             times.append(_scalar(entry[0], f"{name}.time"))
             values.append(
@@ -273,7 +277,7 @@ class PseudoSine(Reference):
     amplitude : array_like, shape (4,), default (1, 1, 0.2, 10° = 0.1745)
         Amplitudes ``a_i`` (m, m, m, rad).
     period : array_like, shape (4,), default (20, 30, 15, 20)
-        Periods ``T_i`` (s), > 0. Peak speeds with the defaults: 0.31, 0.21, 0.08 m/s.
+        Periods ``T_i`` (s), > 0; the default sinusoids peak at 0.31, 0.21, 0.08 m/s.
     phase : array_like, shape (4,), default (0, 0, 0, 0)
         Phases ``φ_i`` (rad).
     ramp_time : float, default 10
@@ -401,10 +405,10 @@ class _Loop(Reference):
         return pos, vel, acc, h, dh * dtheta[:, 0]
 
     def _describe_motion(self) -> str:
-        sense = "clockwise" if self._omega < 0 else "counter-clockwise"
+        sense = " clockwise" if self._omega < 0 else ""
         yaw = "tangent" if self._heading == "tangent" else _angle_deg(self._yaw)
         return (
-            f"period {self._period:g} s {sense}, center {np.round(self._center, 3).tolist()} m, "
+            f"period {self._period:g} s{sense}, center {np.round(self._center, 3).tolist()} m, "
             f"climb from z = {self._start_z:g} m in {self._climb_time:g} s, "
             f"entry {self._entry_time:g} s, yaw {yaw}"
         )
@@ -512,7 +516,7 @@ class FigureEight(_Loop):
     ----------
     amplitude : array_like, shape (2,), default (1.5, 0.75)
         Half-width ``A_x`` and ``A_y`` (m), > 0. With the default period of 20 s the speed
-        peaks at 0.67 m/s at the crossing and the acceleration at 0.30 m/s².
+        peaks at 0.67 m/s at the crossing and the acceleration at about 0.32 m/s².
 
     Notes
     -----

@@ -299,10 +299,10 @@ class ControllerConfig(_Model):
 
 
 class InitialConfig(_Model):
-    """Initial state: at rest at the reference's start point unless given."""
+    """Initial state: at rest at the reference's start point and heading unless given."""
 
     position: tuple[float, float, float] | None = None
-    yaw: Quantity = 0.0
+    yaw: Quantity | None = None
 
 
 class QuadrotorScenario(_Model):
@@ -375,6 +375,30 @@ class LadrcScenario(_Model):
     params: dict[str, Any] = Field(default_factory=dict)
     """Keyword arguments of the experiment runner in :mod:`quadmpc.adrc_examples`."""
     seed: Annotated[int, Field(ge=0)] = 0
+
+    @model_validator(mode="after")
+    def _check_params(self) -> LadrcScenario:
+        import inspect
+
+        try:
+            inspect.signature(self.runner()).bind(**self.params)
+        except TypeError as exc:
+            raise ValueError(f"params: {exc} for experiment {self.experiment!r}") from None
+        return self
+
+    def runner(self) -> Any:
+        """The experiment function of :mod:`quadmpc.adrc_examples` this scenario calls."""
+        from quadmpc import adrc_examples
+
+        return {
+            "continuous": adrc_examples.continuous_example,
+            "discrete": adrc_examples.discrete_example,
+            "robustness": adrc_examples.robustness_family,
+        }[self.experiment]
+
+    def run(self) -> Any:
+        """Run the experiment: a ``LoopResult`` (or a list of them for ``robustness``)."""
+        return self.runner()(**self.params)
 
     def to_dict(self) -> dict[str, Any]:
         """The fully resolved scenario as plain data."""

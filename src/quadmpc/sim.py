@@ -172,7 +172,7 @@ def simulate(
     x0[0:3] = (
         ref.initial_position if scenario.initial.position is None else scenario.initial.position
     )
-    x0[8] = scenario.initial.yaw
+    x0[8] = ref.initial_yaw if scenario.initial.yaw is None else scenario.initial.yaw
     x[0] = x0
     U = np.empty((n, 4))
     w = np.empty((n, 4))
@@ -219,17 +219,13 @@ def simulate(
             break
         if progress is not None and j % report_every == 0:
             progress(k / n_steps)
-    if termination is Termination.CONTROLLER_ERROR:
-        last = max(last, 0)
-    # The command row of the last state repeats the last applied one.
+    # The last state's row repeats the command applied before it (or the initial hold).
     if last > 0:
-        U[last], w[last], sat[last], d_est[last] = U[last - 1], w[last - 1], sat[last - 1], d_est[
-            last - 1
-        ]
+        for arr in (U, w, sat, d_est):
+            arr[last] = arr[last - 1]
     else:
-        U[0], w[0], sat[0], d_est[0] = ctrl.command.U, ctrl.command.w, ctrl.command.saturated, (
-            ctrl.estimator.accel
-        )
+        U[0], w[0], sat[0] = ctrl.command.U, ctrl.command.w, ctrl.command.saturated
+        d_est[0] = ctrl.estimator.accel
     keep = slice(0, last + 1)
     s = ref.sample(t[keep])
     if progress is not None:

@@ -11,9 +11,9 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from thesis_loops import Loop, thesis_loops  # noqa: E402
+from thesis_loops import Loop, thesis_loops
 
-from quadmpc.mpc import LinearMPC  # noqa: E402
+from quadmpc.mpc import LinearMPC
 
 
 @pytest.fixture(scope="session")

@@ -23,8 +23,12 @@ import scipy.linalg
 
 from quadmpc.control.loops import MPCLoop, Schedule
 from quadmpc.dynamics import DISTURBANCE_NAMES, INPUT_NAMES, ROTOR_NAMES, STATE_NAMES, Quadrotor
-from quadmpc.estimation import DiscreteESO, DisturbanceObserver, settling_time_pole
-from quadmpc.estimation._observer import DiscreteLuenberger
+from quadmpc.estimation import (
+    DiscreteESO,
+    DiscreteLuenberger,
+    DisturbanceObserver,
+    settling_time_pole,
+)
 from quadmpc.linearize import subsystem
 from quadmpc.scenario import EstimatorConfig
 
@@ -133,7 +137,7 @@ class LuenbergerEstimator:
         for name in self._chosen:
             model = loops[name].model
             n = len(model.states)
-            poles = np.linspace(self.pole, 0.8 * self.pole, 2 * n)
+            poles = np.linspace(self.pole, 0.5 * self.pole, 2 * n)
             self._obs[name] = DisturbanceObserver(
                 model.Ad, model.Bd, np.eye(n), np.eye(n), poles=poles, form="prediction"
             )

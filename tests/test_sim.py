@@ -1,0 +1,188 @@
+"""Closed-loop simulation of the quadrotor presets and the architectures (issue 5)."""
+
+import math
+
+import numpy as np
+import pytest
+
+import quadmpc
+from quadmpc.control.loops import input_limits
+from quadmpc.dynamics import Quadrotor
+from quadmpc.sim import Termination
+
+QUAD_PRESETS = [s["name"] for s in quadmpc.list_scenarios() if s["name"] != "ladrc-robustness"]
+QUAD_PRESETS = [n for n in QUAD_PRESETS if quadmpc.load_scenario(n).kind == "quadrotor"]
+ALL_AXES = ["x", "y", "z", "phi", "theta", "psi"]
+
+
+@pytest.fixture(scope="module")
+def preset_runs():
+    return {name: quadmpc.simulate(quadmpc.load_scenario(name)) for name in QUAD_PRESETS}
+
+
+def test_every_thesis_figure_has_a_preset():
+    figures = {"3.6", "3.7", "3.9", "3.10", "3.11", "3.12", "3.14", "3.15", "3.16"}
+    figures |= {"4.11", "4.12", "4.13"}
+    assert {f"thesis-fig-{f}" for f in figures} <= set(QUAD_PRESETS)
+    assert "crazyflie-circle" in QUAD_PRESETS
+
+
+@pytest.mark.parametrize("name", QUAD_PRESETS)
+def test_preset_runs_within_bounds(preset_runs, name):
+    r = preset_runs[name]
+    m = r.metrics
+    assert r.termination is Termination.COMPLETED, r.message
+    assert r.t[-1] == pytest.approx(r.scenario.duration)
+    # Rotor commands never leave their limits; body inputs stay inside the vehicle authority.
+    p = r.params
+    assert np.all(r.w >= p.w_min - 1e-12) and np.all(r.w <= p.w_max + 1e-12)
+    assert m["violation_rotor"] == 0.0
+    limits = input_limits(Quadrotor(p))
+    for i, name_u in enumerate(("F", "tau_x", "tau_y", "tau_z")):
+        lo, hi = limits[name_u]
+        assert np.all(r.U[:, i] >= lo - 1e-9) and np.all(r.U[:, i] <= hi + 1e-9)
+    violations = {k: v for k, v in m.items() if k.startswith("violation_")}
+    assert violations  # state-bound violations are reported
+    if not r.scenario.disturbances:
+        assert max(violations.values()) == 0.0
+        assert m["fallbacks_total"] == 0
+
+
+@pytest.mark.parametrize("name", ["thesis-fig-3.6", "thesis-fig-3.9"])
+def test_step_presets_reach_setpoint(preset_runs, name):
+    r = preset_runs[name]
+    target = np.asarray(r.scenario.reference["target"])
+    err = np.abs(r.x[-1, 0:3] - target)
+    assert np.all(err < 0.01 * np.abs(target)), err
+    m = r.metrics
+    for ax in "xyz":
+        assert np.isfinite(m[f"settling_time_{ax}"])
+        assert m[f"overshoot_pct_{ax}"] < 20.0
+
+
+def _hold_with_constant_disturbance(arch, estimator, channels=ALL_AXES):
+    over = {
+        # The thesis' cascade yaw weight (0.01) makes yaw settle over minutes; a firmer one
+        # lets the 90 s run show the steady state (the offset-free property is weight-free).
+        **({"controller.loops.inner.Q": [50, 150, 150, 10]} if arch == "cascade" else {}),
+        "reference": {"kind": "step", "start": [0, 0, 1], "target": [0, 0, 1], "time": 1.0},
+        "duration": 90.0,
+        "disturbances": [{"kind": "constant", "value": [0.3, -0.2, -0.4, 0.05, -0.05, 0.1]}],
+        "controller.architecture": arch,
+        "controller.estimator.kind": estimator,
+        "controller.estimator.channels": channels,
+    }
+    r = quadmpc.simulate(quadmpc.load_scenario("thesis-fig-3.9", over))
+    assert r.termination is Termination.COMPLETED
+    tail = r.t > r.t[-1] - 2.0
+    pos_err = np.max(np.abs(r.x[tail, 0:3] - [0, 0, 1]), axis=0)
+    yaw_err = np.degrees(np.max(np.abs(r.x[tail, 8])))
+    return pos_err, yaw_err
+
+
+@pytest.mark.parametrize("arch", ["siso", "cascade"])
+@pytest.mark.parametrize("estimator", ["eso", "luenberger"])
+def test_offset_free_under_constant_disturbance(arch, estimator):
+    pos_err, yaw_err = _hold_with_constant_disturbance(arch, estimator)
+    assert np.all(pos_err < 1e-3), pos_err
+    assert yaw_err < 0.05
+
+
+@pytest.mark.parametrize("arch", ["siso", "cascade"])
+def test_offset_without_estimator(arch):
+    pos_err, yaw_err = _hold_with_constant_disturbance(arch, "none")
+    assert np.all(pos_err[:2] > 0.05) and pos_err[2] > 5e-3, pos_err
+    assert yaw_err > 0.2  # ten times the offset-free bound at least
+
+
+def test_thesis_channels_only_leave_xy_offset():
+    pos_err, yaw_err = _hold_with_constant_disturbance("siso", "eso", ["z", "phi", "theta", "psi"])
+    assert pos_err[2] < 1e-3 and yaw_err < 0.05
+    assert np.all(pos_err[:2] > 0.05)
+
+
+def test_circle_in_wind_all_axes_eso_halves_rmse(preset_runs):
+    base = preset_runs["thesis-fig-4.13"]
+    none = quadmpc.simulate(
+        quadmpc.load_scenario("thesis-fig-4.13", {"controller.estimator.kind": "none"})
+    )
+    all_axes = quadmpc.simulate(
+        quadmpc.load_scenario("thesis-fig-4.13", {"controller.estimator.channels": ALL_AXES})
+    )
+    rmse = {
+        "none": none.metrics["rmse_position"],
+        "eso4": base.metrics["rmse_position"],
+        "eso6": all_axes.metrics["rmse_position"],
+    }
+    assert rmse["eso6"] <= 0.5 * rmse["none"], rmse
+    # The same wind was applied to every variant.
+    np.testing.assert_array_equal(none.d_true, all_axes.d_true)
+
+
+def test_loop_timing_exact_over_100_s():
+    sc = quadmpc.load_scenario(
+        "thesis-fig-4.13",
+        {"duration": 100.0, "disturbances": [], "controller.estimator.kind": "none"},
+    )
+    ctrl = quadmpc.build_controller(sc)
+    ref = sc.make_reference()
+    x = np.zeros(12)
+    x[0:3] = ref.initial_position
+    ctrl.reset(x, 0.0)
+    n = round(100.0 / ctrl.base_period)
+    for j in range(n):
+        ctrl.update(j * ctrl.base_period, x, ref)  # the measured state is irrelevant here
+    for name, loop in ctrl.loops.items():
+        ticks = np.asarray(loop.log.t)
+        Ts = loop.cfg.Ts
+        # Ticks at k·Ts for every k·Ts in [0, 100): round(100/Ts) when Ts divides 100.
+        assert len(ticks) == math.ceil(100.0 / Ts - 1e-9), name
+        np.testing.assert_allclose(ticks, Ts * np.arange(len(ticks)), atol=1e-9)
+
+
+def test_hand_written_loop_equals_simulate():
+    sc = quadmpc.load_scenario("thesis-fig-4.13", {"duration": 3.0})
+    r = quadmpc.simulate(sc)
+    quad = Quadrotor(sc.vehicle.params())
+    ctrl = quadmpc.build_controller(sc)
+    ref = sc.make_reference()
+    x = r.x[0].copy()
+    ctrl.reset(x, 0.0)
+    dt = sc.plant.dt
+    per_tick = round(ctrl.base_period / dt)
+    for k in range(len(r.t) - 1):
+        if k % per_tick == 0:
+            cmd = ctrl.update(k * dt, x, ref)
+        x = quad.step(x, cmd.w, dt, r.d_true[k])
+    np.testing.assert_allclose(x, r.x[-1], rtol=0, atol=1e-9)
+
+
+def test_divergence_stops_with_reason_and_partial_log():
+    # A vehicle far heavier than its model cannot hold altitude and falls away.
+    sc = quadmpc.load_scenario(
+        "thesis-fig-3.9",
+        {
+            "plant.max_distance": 3.0,
+            "disturbances": [{"kind": "constant", "value": [0, 0, -30, 0, 0, 0]}],
+        },
+    )
+    r = quadmpc.simulate(sc)
+    assert r.termination is Termination.DIVERGED
+    assert "diverged at t" in r.message
+    assert r.t[-1] < sc.duration
+    assert len(r.t) == len(r.x) == len(r.U)
+    assert np.linalg.norm(r.x[-1, 0:3]) > 3.0
+    assert r.metrics["termination"] == "diverged"
+
+
+def test_timing_errors_are_config_errors():
+    with pytest.raises(quadmpc.errors.ConfigError, match="integer multiple"):
+        quadmpc.simulate(quadmpc.load_scenario("thesis-fig-3.9", {"plant.dt": 0.0007}))
+
+
+def test_to_pandas_columns():
+    r = quadmpc.simulate(quadmpc.load_scenario("thesis-fig-4.13", {"duration": 0.5}))
+    df = r.to_pandas()
+    assert len(df) == len(r.t)
+    np.testing.assert_array_equal(df["z"].to_numpy(), r.x[:, 2])
+    assert {"F", "w1", "d_az", "dhat_az", "ref_x", "ref_psi"} <= set(df.columns)
