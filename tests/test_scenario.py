@@ -1,0 +1,111 @@
+"""Scenario schema: presets, overrides, units, and errors that name the field."""
+
+import math
+
+import pytest
+
+import quadmpc
+from quadmpc.errors import ConfigError
+from quadmpc.scenario import load_scenario, scenario_from_dict
+
+
+def test_presets_load_and_are_described():
+    names = [s["name"] for s in quadmpc.list_scenarios()]
+    assert len(names) == len(set(names)) >= 16
+    for s in quadmpc.list_scenarios():
+        assert s["description"]
+        assert load_scenario(s["name"]).name == s["name"]
+
+
+def test_siso_defaults_are_the_thesis_tables():
+    sc = load_scenario("thesis-fig-4.13")
+    loops = sc.controller.loops
+    assert (loops["x"].Ts, loops["x"].N, loops["x"].Q, loops["x"].R) == (0.3, 30, 10.0, 1000.0)
+    assert (loops["theta"].Ts, loops["theta"].N, loops["theta"].Q) == (0.1, 10, 1000.0)
+    assert (loops["psi"].Q, loops["psi"].R, loops["z"].Q, loops["z"].R) == (10.0, 0.1, 500.0, 0.01)
+    assert loops["theta"].bounds["theta"] == pytest.approx((-math.radians(10), math.radians(10)))
+    assert loops["theta"].bounds["q"] == pytest.approx((-math.radians(15), math.radians(15)))
+    assert loops["psi"].bounds["r"] == pytest.approx((-math.radians(60), math.radians(60)))
+
+
+def test_cascade_defaults_are_tables_3_1_and_3_2():
+    sc = load_scenario("thesis-fig-3.6")
+    outer, inner = sc.controller.loops["outer"], sc.controller.loops["inner"]
+    assert (outer.Ts, outer.N, outer.Q, outer.R) == (0.3, 30, [1.0, 1.0, 50.0], 100.0)
+    assert (inner.Ts, inner.N, inner.Q, inner.R) == (0.1, 10, [50.0, 150.0, 150.0, 0.01], 0.1)
+    assert outer.bounds["z"] == (-1.0, 4.0)
+
+
+def test_overrides_by_dotted_path_and_kwargs():
+    sc = load_scenario("thesis-fig-4.13", {"controller.loops.x.N": 20}, duration=5)
+    assert sc.controller.loops["x"].N == 20
+    assert sc.controller.loops["y"].N == 30  # other loops keep their defaults
+    assert sc.duration == 5.0
+    sc = load_scenario("thesis-fig-4.13", controller__estimator__kind="none")
+    assert sc.controller.estimator.kind == "none"
+
+
+def test_degrees_where_the_field_says_so():
+    sc = load_scenario("thesis-fig-4.13", {"controller.loops.theta.bounds.theta": ["-5 deg", 0.1]})
+    assert sc.controller.loops["theta"].bounds["theta"] == pytest.approx((-math.radians(5), 0.1))
+
+
+def test_resolved_scenario_roundtrips():
+    sc = load_scenario("thesis-fig-3.14")
+    again = scenario_from_dict(sc.to_dict())
+    assert again == sc
+
+
+@pytest.mark.parametrize(
+    ("override", "fragment"),
+    [
+        ({"duration": -1}, "duration"),
+        ({"durations": 3}, "durations"),
+        ({"controller.loops.x.N": "many"}, "controller.loops.x.N"),
+        ({"controller.loops.q": {"Ts": 0.1}}, "unknown loop 'q'"),
+        ({"controller.loops.x.bounds.omega": [0, 1]}, "unknown name 'omega'"),
+        ({"controller.loops.x.bounds.x": [5, -5]}, "lower 5.0 > upper -5.0"),
+        ({"controller.loops.x.Q": [1, 2]}, "expected 1 weights"),
+        ({"controller.estimator.kind": "kalman"}, "controller.estimator.kind"),
+        ({"controller.estimator.channels": ["z", "z"]}, "repeat"),
+        ({"vehicle.overrides.mass": -2}, "QuadParams.mass"),
+        ({"vehicle.preset": "boeing"}, "unknown vehicle preset"),
+        ({"reference.radius": -1.0}, "radius"),
+        ({"reference.kind": "spiral"}, "spiral"),
+        ({"disturbances": [{"kind": "random-wind", "std": -1}]}, "disturbances.0"),
+        ({"controller.loops.theta.bounds.theta": ["10 furlongs", 1]}, "deg"),
+        ({"plant.dt": 0}, "plant.dt"),
+    ],
+)
+def test_invalid_values_name_the_field(override, fragment):
+    with pytest.raises(ConfigError) as err:
+        load_scenario("thesis-fig-4.13", override)
+    assert fragment in str(err.value)
+
+
+def test_bad_names_and_files(tmp_path):
+    with pytest.raises(ConfigError, match="neither a scenario file"):
+        load_scenario("../etc/passwd")
+    with pytest.raises(ConfigError, match="unknown scenario"):
+        load_scenario("thesis-fig-9.99")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: [unclosed\n")
+    with pytest.raises(ConfigError, match="malformed"):
+        load_scenario(bad)
+    evil = tmp_path / "evil.yaml"
+    evil.write_text("!!python/object/apply:os.system ['echo pwned']\n")
+    with pytest.raises(ConfigError, match="malformed"):
+        load_scenario(evil)
+    toml = tmp_path / "mine.toml"
+    toml.write_text(
+        'name = "mine"\nduration = 2.0\n[reference]\nkind = "step"\ntarget = [0.5, 0, 1]\n'
+    )
+    sc = load_scenario(toml)
+    assert sc.name == "mine" and sc.reference["target"] == [0.5, 0, 1]
+
+
+def test_ladrc_scenario_params_checked():
+    with pytest.raises(ConfigError, match="params"):
+        load_scenario("thesis-fig-4.3", {"params.gain": 3})
+    res = load_scenario("thesis-fig-4.3").run()
+    assert res.metrics["settling_time"] < 1.2  # T_r = 1 s, 2 % band
