@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import inspect
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -77,3 +79,24 @@ def integer_multiple(period: float, step: float, name: str, *, rtol: float = 1e-
             f"{name}: period {period!r} s is not an integer multiple of the step {step!r} s"
         )
     return k
+
+
+def build_kind(kinds: Mapping[str, type], kind: object, what: str, params: dict[str, Any]) -> Any:
+    """Instantiate ``kinds[kind](**params)``, rejecting unknown kinds and parameter names.
+
+    The messages list the allowed kinds or parameters (``what`` names the family, e.g.
+    ``"reference"``).
+    """
+    try:
+        cls = kinds[kind]  # type: ignore[index]
+    except (KeyError, TypeError):
+        raise ParameterError(
+            f"kind: unknown {what} kind {kind!r}; known: {', '.join(kinds)}"
+        ) from None
+    allowed = inspect.signature(cls).parameters
+    unknown = sorted(set(params) - set(allowed))
+    if unknown:
+        raise ParameterError(
+            f"{kind}: unknown parameter(s) {', '.join(unknown)}; allowed: {', '.join(allowed)}"
+        )
+    return cls(**params)

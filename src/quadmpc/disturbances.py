@@ -37,7 +37,6 @@ deviation, e.g. by the ratio of its authorities to the thesis vehicle's.
 
 from __future__ import annotations
 
-import inspect
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from types import MappingProxyType
@@ -46,7 +45,7 @@ from typing import Any, ClassVar
 import numba
 import numpy as np
 
-from quadmpc._validate import as_array, positive
+from quadmpc._validate import as_array, build_kind, positive
 from quadmpc.dynamics import DISTURBANCE_NAMES, ND
 from quadmpc.errors import ParameterError, ShapeError
 
@@ -351,16 +350,4 @@ def make_disturbance(kind: str, **params: Any) -> Disturbance:
         value (the message names the parameter). Wrong shapes and NaN raise the
         :class:`~quadmpc.errors.ShapeError` / ``NonFiniteError`` siblings, also ValueErrors.
     """
-    try:
-        cls = DISTURBANCE_KINDS[kind]
-    except (KeyError, TypeError):
-        raise ParameterError(
-            f"kind: unknown disturbance kind {kind!r}; known: {', '.join(DISTURBANCE_KINDS)}"
-        ) from None
-    allowed = inspect.signature(cls).parameters
-    unknown = sorted(set(params) - set(allowed))
-    if unknown:
-        raise ParameterError(
-            f"{kind}: unknown parameter(s) {', '.join(unknown)}; allowed: {', '.join(allowed)}"
-        )
-    return cls(**params)
+    return build_kind(DISTURBANCE_KINDS, kind, "disturbance", params)

@@ -289,7 +289,7 @@ def save_figures(figures: Mapping[str, Any], out_dir: Path) -> list[Path]:
 
 
 # -- reading ---------------------------------------------------------------------------------
-def _read_json(path: Path) -> dict[str, Any]:
+def read_json(path: Path) -> dict[str, Any]:
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except OSError as exc:
@@ -340,7 +340,7 @@ def load_result(folder: Path) -> Result:
         raise ConfigError(f"{folder}: not a saved run (no {SCENARIO_FILE})")
     data = yaml.safe_load((folder / SCENARIO_FILE).read_text(encoding="utf-8"))
     scenario = scenario_from_dict(data)
-    status = _read_json(folder / METRICS_FILE)
+    status = read_json(folder / METRICS_FILE)
     if status.get("termination") == "error":
         raise ConfigError(f"{folder}: the run did not finish ({status.get('message')})")
     series = _read_table(folder / TIMESERIES_FILE)

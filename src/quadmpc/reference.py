@@ -44,7 +44,6 @@ rate and a tracking loop never sees a 2π jump.
 
 from __future__ import annotations
 
-import inspect
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
@@ -54,7 +53,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from quadmpc._validate import as_array, positive
+from quadmpc._validate import as_array, build_kind, positive
 from quadmpc.errors import ParameterError, ShapeError
 
 _Arrays5 = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
@@ -688,16 +687,4 @@ def make_reference(kind: str, **params: Any) -> Reference:
         value (the message names the parameter). Wrong shapes and NaN raise the
         :class:`~quadmpc.errors.ShapeError` / ``NonFiniteError`` siblings, also ValueErrors.
     """
-    try:
-        cls = REFERENCE_KINDS[kind]
-    except (KeyError, TypeError):
-        raise ParameterError(
-            f"kind: unknown reference kind {kind!r}; known: {', '.join(REFERENCE_KINDS)}"
-        ) from None
-    allowed = inspect.signature(cls).parameters
-    unknown = sorted(set(params) - set(allowed))
-    if unknown:
-        raise ParameterError(
-            f"{kind}: unknown parameter(s) {', '.join(unknown)}; allowed: {', '.join(allowed)}"
-        )
-    return cls(**params)
+    return build_kind(REFERENCE_KINDS, kind, "reference", params)

@@ -1,0 +1,508 @@
+"""The ``quadmpc`` command line: list, run, compare, show and info.
+
+Every command validates its whole input before it writes anything: a bad scenario file, an
+unknown or mistyped field, an out-of-range value, an override to a path the schema does not
+have, or an unusable output folder exits with status 2 and one message naming the field,
+the value and what is allowed. ``--set`` values are parsed as YAML with the safe loader
+(``5``, ``[x, y]``, ``eso``, ``"10 deg"``), never evaluated.
+
+A run that stops early (divergence, controller error) is saved like a complete one, its
+``metrics.json`` saying why; an error that prevents saving is recorded in ``metrics.json``
+and exits with status 1 (130 on Ctrl-C).
+"""
+
+from __future__ import annotations
+
+import inspect
+import json
+import platform
+import re
+import time
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from datetime import datetime
+from fnmatch import fnmatch
+from importlib import metadata
+from pathlib import Path
+from typing import Annotated, Any, NoReturn
+
+import typer
+import yaml
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TaskProgressColumn, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from quadmpc import adrc_examples
+from quadmpc.errors import ConfigError, ParameterError, QuadmpcError
+from quadmpc.io import (
+    METRICS_FILE,
+    LadrcResult,
+    Result,
+    inside,
+    load_result,
+    read_json,
+    save_figures,
+    save_result,
+    write_failure,
+    write_json,
+)
+from quadmpc.plots import compare_figures, run_figures
+from quadmpc.scenario import (
+    NAME_PATTERN,
+    LadrcScenario,
+    QuadrotorScenario,
+    list_scenarios,
+    load_scenario,
+)
+from quadmpc.sim import simulate
+
+RUNS_DIR = Path("runs")
+COMPARE_FILE = "compare.json"
+#: Metrics shown in the tables unless ``--metric`` says otherwise (glob patterns).
+DEFAULT_METRICS = (
+    "termination",
+    "rmse_*",
+    "overshoot_pct*",
+    "settling_time*",
+    "disturbance_rmse_*",
+    "fallbacks_total",
+    "saturation_fraction",
+    "real_time_factor",
+    "iae",
+    "disturbance_peak",
+    "disturbance_recovery_time",
+    "estimate_error_rms",
+)
+PACKAGES = ("quadmpc", "numpy", "scipy", "numba", "daqp", "osqp", "pydantic", "matplotlib")
+LADRC_RUNNERS: dict[str, Callable[..., Any]] = {
+    "continuous": adrc_examples.continuous_example,
+    "discrete": adrc_examples.discrete_example,
+    "robustness": adrc_examples.robustness_family,
+}
+_PROGRESS_DELAY = 1.0  # s: shorter runs show no progress bar
+
+app = typer.Typer(
+    name="quadmpc",
+    help="Quadrotor MPC / ADRC: reproduce the thesis' figures, compare controllers, "
+    "fly your own scenario files.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_show_locals=False,
+)
+_out = Console()
+_err = Console(stderr=True)
+
+Scenario = QuadrotorScenario | LadrcScenario
+NameOrFile = Annotated[
+    str,
+    typer.Argument(
+        metavar="NAME_OR_FILE", help="A preset name (quadmpc list) or a .yaml/.toml file."
+    ),
+]
+OverrideOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--set",
+        "-s",
+        metavar="PATH=VALUE",
+        help="Override a field by its dotted path (value parsed as YAML); repeatable.",
+    ),
+]
+OutOpt = Annotated[
+    Path | None,
+    typer.Option("--out", "-o", help="Output folder [default: runs/<name>-<timestamp>]."),
+]
+NoPlotOpt = Annotated[bool, typer.Option("--no-plot", help="Do not draw figures.")]
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print the metrics as JSON, no table.")]
+CsvOpt = Annotated[bool, typer.Option("--csv", help="Also write the time series as CSV.")]
+OverwriteOpt = Annotated[
+    bool, typer.Option("--overwrite", help="Allow a non-empty output folder (files are replaced).")
+]
+MetricOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--metric",
+        "-m",
+        metavar="GLOB",
+        help="Metrics to tabulate (glob, e.g. 'rmse_*'; '*' for all); repeatable.",
+    ),
+]
+
+
+# -- input -----------------------------------------------------------------------------------
+def parse_overrides(items: Sequence[str], *, what: str = "--set") -> dict[str, Any]:
+    """Parse ``path.to.field=value`` items; values with :func:`yaml.safe_load`."""
+    out: dict[str, Any] = {}
+    for item in items:
+        path, sep, text = item.partition("=")
+        path = path.strip()
+        if not sep or not path:
+            raise ConfigError(f"{what} {item!r}: expected path.to.field=value")
+        try:
+            out[path] = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            reason = str(exc).replace("\n", " ")
+            raise ConfigError(
+                f"{what} {path}: cannot parse the value {text!r} ({reason})"
+            ) from None
+    return out
+
+
+# A comma starts a new override only when a dotted path and '=' follow it, so list values
+# such as ``channels=[x, y, z]`` stay whole.
+_VARIANT_SPLIT = re.compile(r",(?=\s*[A-Za-z_][\w.]*\s*=)")
+
+
+def parse_variants(items: Sequence[str]) -> dict[str, dict[str, Any]]:
+    """Parse ``label:path=value,path=value`` items into ``label → overrides``."""
+    out: dict[str, dict[str, Any]] = {}
+    for item in items:
+        label, _, spec = item.partition(":")
+        label = label.strip()
+        if not re.fullmatch(NAME_PATTERN, label) or ".." in label:
+            raise ConfigError(
+                f"--variant {item!r}: the label {label!r} must be letters, digits, '.', '_', '-' "
+                "(it names the variant's folder)"
+            )
+        if label in out:
+            raise ConfigError(f"--variant: the label {label!r} is used twice")
+        parts = [p for p in _VARIANT_SPLIT.split(spec) if p.strip()]
+        out[label] = parse_overrides(parts, what=f"--variant {label}")
+    return out
+
+
+def out_folder(out: Path | None, name: str, *, overwrite: bool) -> Path:
+    """The output folder to use (not created): checked, or ``runs/<name>-<timestamp>``."""
+    if out is None:
+        stem = f"{name}-{datetime.now():%Y%m%d-%H%M%S}"
+        out = inside(RUNS_DIR, stem)
+        n = 1
+        while out.exists():
+            n += 1
+            out = inside(RUNS_DIR, f"{stem}-{n}")
+        return out
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out}: exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()) and not overwrite:
+        raise ConfigError(
+            f"--out {out}: the folder is not empty (use --overwrite to replace files)"
+        )
+    return out
+
+
+# -- running ---------------------------------------------------------------------------------
+@contextmanager
+def _progress(label: str) -> Iterator[Callable[[float], None]]:
+    """A progress callback that shows a bar on stderr once a run takes over a second."""
+    start = time.perf_counter()
+    bar = Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TaskProgressColumn(),
+        TimeElapsedColumn(),
+        console=_err,
+        transient=True,
+    )
+    task: list[Any] = []
+
+    def update(fraction: float) -> None:
+        if not task and time.perf_counter() - start > _PROGRESS_DELAY:
+            bar.start()
+            task.append(bar.add_task(label, total=1.0))
+        if task:
+            bar.update(task[0], completed=fraction)
+
+    try:
+        yield update
+    finally:
+        if task:
+            bar.stop()
+
+
+def run_ladrc(scenario: LadrcScenario) -> LadrcResult:
+    """Run an LADRC experiment with the scenario's ``params`` as the runner's arguments."""
+    runner = LADRC_RUNNERS[scenario.experiment]
+    signature = inspect.signature(runner)
+    try:
+        signature.bind(**scenario.params)
+    except TypeError as exc:
+        allowed = ", ".join(signature.parameters)
+        raise ConfigError(
+            f"params: {exc}; allowed for {scenario.experiment!r}: {allowed}"
+        ) from None
+    try:
+        out = runner(**scenario.params)
+    except (ParameterError, TypeError) as exc:
+        raise ConfigError(f"params: {exc}") from None
+    return LadrcResult(scenario, out if isinstance(out, list) else [out])
+
+
+def _simulate(scenario: Scenario, label: str) -> Result:
+    if isinstance(scenario, LadrcScenario):
+        return run_ladrc(scenario)
+    with _progress(label) as progress:
+        return simulate(scenario, progress=progress)
+
+
+def _record_failure(folder: Path, scenario: Scenario, exc: BaseException, stage: str) -> NoReturn:
+    """Write why the run stopped into ``folder/metrics.json``; exit (a bug keeps its traceback)."""
+    where = write_failure(folder, scenario, exc, stage=stage)
+    if isinstance(exc, KeyboardInterrupt):
+        typer.echo(f"interrupted during {stage}; recorded in {where}", err=True)
+        raise typer.Exit(130)
+    if isinstance(exc, QuadmpcError):
+        typer.echo(f"error: {stage} failed: {exc} (recorded in {where})", err=True)
+        raise typer.Exit(1)
+    raise exc
+
+
+def _save(result: Result, folder: Path, *, csv: bool, plot: bool) -> list[Path]:
+    try:
+        paths = save_result(result, folder, csv=csv)
+    except BaseException as exc:
+        _record_failure(folder, result.scenario, exc, "saving")
+    if plot:
+        paths += save_figures(run_figures(result), folder)
+    return paths
+
+
+@contextmanager
+def _user_errors() -> Iterator[None]:
+    """Turn a :class:`ConfigError` into one message on stderr and exit status 2."""
+    try:
+        yield
+    except ConfigError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from None
+
+
+# -- output ----------------------------------------------------------------------------------
+def _flatten(metrics: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in metrics.items():
+        if isinstance(value, Mapping):
+            out.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            out[prefix + str(key)] = value
+    return out
+
+
+def _format(value: Any) -> str:
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return "—" if value is None else str(value)
+
+
+def metric_rows(label: str, result: Result) -> dict[str, dict[str, Any]]:
+    """Table rows of a result: one, or one per run of an LADRC family."""
+    if isinstance(result, LadrcResult) and len(result.runs) > 1:
+        return {f"{label}: {run.name}" if label else run.name: run.metrics for run in result.runs}
+    return {label: result.metrics}
+
+
+def metrics_table(rows: Mapping[str, Mapping[str, Any]], patterns: Sequence[str]) -> Table:
+    """Metric/value for one row; otherwise one row per label and one column per metric."""
+    flat = {label: _flatten(m) for label, m in rows.items()}
+    keys = [
+        k
+        for k in dict.fromkeys(k for m in flat.values() for k in m)
+        if any(fnmatch(k, p) or fnmatch(k.rsplit(".", 1)[-1], p) for p in patterns)
+    ]
+    if len(rows) == 1:
+        table = Table("metric", "value")
+        (values,) = flat.values()
+        for key in keys:
+            table.add_row(key, _format(values.get(key)))
+        return table
+    table = Table("variant", *keys)
+    for label, values in flat.items():
+        table.add_row(label, *(_format(values.get(k)) for k in keys))
+    return table
+
+
+def _report(
+    rows: Mapping[str, Mapping[str, Any]],
+    records: Mapping[str, Path],
+    *,
+    as_json: bool,
+    patterns: Sequence[str] | None,
+) -> None:
+    """Print the metrics table, or the saved ``metrics.json`` records as JSON."""
+    if as_json:
+        data = {
+            label: json.loads(path.read_text(encoding="utf-8")) for label, path in records.items()
+        }
+        typer.echo(
+            json.dumps(data[""] if list(data) == [""] else data, indent=2, ensure_ascii=False)
+        )
+        return
+    _out.print(metrics_table(rows, patterns or DEFAULT_METRICS))
+
+
+def _stopped_early(label: str, result: Result) -> None:
+    if result.termination.value != "completed":
+        typer.echo(f"{label or result.scenario.name}: {result.message}", err=True)
+
+
+# -- commands --------------------------------------------------------------------------------
+@app.command("list")
+def list_command() -> None:
+    """List the preset scenarios: name, thesis figure, what it shows.
+
+    Example: quadmpc list
+    """
+    with _user_errors():
+        presets = list_scenarios()
+    for s in presets:
+        figure = f"Fig. {s['figure']}" if s["figure"] else "-"
+        typer.echo(f"{s['name']:<20} {figure:<14} {s['description']}")
+
+
+@app.command()
+def run(
+    scenario: NameOrFile,
+    out: OutOpt = None,
+    overrides: OverrideOpt = None,
+    no_plot: NoPlotOpt = False,
+    as_json: JsonOpt = False,
+    csv: CsvOpt = False,
+    overwrite: OverwriteOpt = False,
+    metric: MetricOpt = None,
+) -> None:
+    """Run a scenario, print its metrics and save scenario, time series, metrics, figures.
+
+    Example: quadmpc run thesis-fig-4.13 --set duration=10 --set controller.estimator.kind=none
+    """
+    with _user_errors():
+        sc = load_scenario(scenario, parse_overrides(overrides or []))
+        folder = out_folder(out, sc.name, overwrite=overwrite)
+        try:
+            result = _simulate(sc, sc.name)
+        except ConfigError:
+            raise
+        except BaseException as exc:
+            _record_failure(folder, sc, exc, "simulation")
+    _save(result, folder, csv=csv, plot=not no_plot)
+    _report(metric_rows("", result), {"": folder / METRICS_FILE}, as_json=as_json, patterns=metric)
+    _stopped_early("", result)
+    typer.echo(f"saved to {folder}", err=True)
+
+
+@app.command()
+def compare(
+    scenario: NameOrFile,
+    variants: Annotated[
+        list[str],
+        typer.Option(
+            "--variant",
+            "-v",
+            metavar="LABEL:PATH=VALUE,...",
+            help="A labelled set of overrides; repeat for each variant.",
+        ),
+    ],
+    overrides: OverrideOpt = None,
+    out: OutOpt = None,
+    no_plot: NoPlotOpt = False,
+    as_json: JsonOpt = False,
+    csv: CsvOpt = False,
+    overwrite: OverwriteOpt = False,
+    metric: MetricOpt = None,
+) -> None:
+    """Run variants of one scenario on the same seed; one metrics table, overlay figures.
+
+    Each variant is saved in its own sub-folder (quadmpc show can redraw it); the overlay
+    figures and compare.json go into the output folder.
+
+    Example: quadmpc compare thesis-fig-4.13 --set duration=20
+    --variant none:controller.estimator.kind=none
+    --variant luenberger:controller.estimator.kind=luenberger
+    --variant eso:controller.estimator.kind=eso
+    """
+    with _user_errors():
+        base = parse_overrides(overrides or [])
+        specs = parse_variants(variants)
+        scenarios = {label: load_scenario(scenario, {**base, **ov}) for label, ov in specs.items()}
+        name = next(iter(scenarios.values())).name
+        folder = out_folder(out, f"{name}-compare", overwrite=overwrite)
+        results: dict[str, Result] = {}
+        try:
+            for label, sc in scenarios.items():
+                results[label] = _simulate(sc, label)
+        except ConfigError:
+            raise
+        except BaseException as exc:
+            for done, res in results.items():
+                _save(res, inside(folder, done), csv=csv, plot=False)
+            _record_failure(inside(folder, label), scenarios[label], exc, "simulation")
+    records = {}
+    for label, res in results.items():
+        sub = inside(folder, label)
+        _save(res, sub, csv=csv, plot=False)
+        records[label] = sub / METRICS_FILE
+    summary = {
+        "scenario": name,
+        "variants": [
+            {
+                "label": label,
+                "overrides": specs[label],
+                "termination": res.termination.value,
+                "message": res.message,
+            }
+            for label, res in results.items()
+        ],
+        "metrics": {label: res.metrics for label, res in results.items()},
+    }
+    write_json(folder, COMPARE_FILE, summary)
+    if not no_plot:
+        save_figures(compare_figures(results), folder)
+    rows = {k: v for label, res in results.items() for k, v in metric_rows(label, res).items()}
+    _report(rows, records, as_json=as_json, patterns=metric)
+    for label, res in results.items():
+        _stopped_early(label, res)
+    typer.echo(f"saved to {folder}", err=True)
+
+
+@app.command()
+def show(
+    folder: Annotated[Path, typer.Argument(help="A folder written by quadmpc run or compare.")],
+    no_plot: NoPlotOpt = False,
+    as_json: JsonOpt = False,
+    metric: MetricOpt = None,
+) -> None:
+    """Redraw the figures and the metrics table of a saved run, without simulating.
+
+    Example: quadmpc show runs/thesis-fig-4.13-20250101-120000
+    """
+    with _user_errors():
+        if (folder / COMPARE_FILE).is_file():
+            labels = [v["label"] for v in read_json(folder / COMPARE_FILE)["variants"]]
+            results = {label: load_result(inside(folder, label)) for label in labels}
+            figures = compare_figures(results)
+            records = {label: inside(folder, label) / METRICS_FILE for label in labels}
+        else:
+            results = {"": load_result(folder)}
+            figures = run_figures(results[""])
+            records = {"": folder / METRICS_FILE}
+    if not no_plot:
+        save_figures(figures, folder)
+    rows = {k: v for label, res in results.items() for k, v in metric_rows(label, res).items()}
+    _report(rows, records, as_json=as_json, patterns=metric)
+
+
+@app.command()
+def info() -> None:
+    """Print the versions of quadmpc, Python, numpy, scipy, the solvers and plotting libraries.
+
+    Example: quadmpc info
+    """
+    typer.echo(f"{'python':<12} {platform.python_version()}")
+    for name in PACKAGES:
+        try:
+            version = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            version = "not installed"
+        typer.echo(f"{name:<12} {version}")
+
+
+if __name__ == "__main__":
+    app()
