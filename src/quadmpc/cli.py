@@ -13,7 +13,6 @@ and exits with status 1 (130 on Ctrl-C).
 
 from __future__ import annotations
 
-import inspect
 import json
 import platform
 import re
@@ -32,7 +31,6 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TaskProgressColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from quadmpc import adrc_examples
 from quadmpc.errors import ConfigError, ParameterError, QuadmpcError
 from quadmpc.io import (
     METRICS_FILE,
@@ -58,8 +56,9 @@ from quadmpc.sim import simulate
 
 RUNS_DIR = Path("runs")
 COMPARE_FILE = "compare.json"
-#: Metrics shown in the tables unless ``--metric`` says otherwise (glob patterns).
-DEFAULT_METRICS = (
+#: Metrics tabulated unless ``--metric`` says otherwise (glob patterns): a single run's
+#: table lists them one per line; a table of several runs has one column each.
+RUN_METRICS = (
     "termination",
     "rmse_*",
     "overshoot_pct*",
@@ -73,12 +72,18 @@ DEFAULT_METRICS = (
     "disturbance_recovery_time",
     "estimate_error_rms",
 )
+TABLE_METRICS = (
+    "rmse_position",
+    "rmse_[xyz]",
+    "rmse_psi",
+    "fallbacks_total",
+    "settling_time",
+    "overshoot_pct",
+    "iae",
+    "disturbance_peak",
+    "estimate_error_rms",
+)
 PACKAGES = ("quadmpc", "numpy", "scipy", "numba", "daqp", "osqp", "pydantic", "matplotlib")
-LADRC_RUNNERS: dict[str, Callable[..., Any]] = {
-    "continuous": adrc_examples.continuous_example,
-    "discrete": adrc_examples.discrete_example,
-    "robustness": adrc_examples.robustness_family,
-}
 _PROGRESS_DELAY = 1.0  # s: shorter runs show no progress bar
 
 app = typer.Typer(
@@ -110,7 +115,7 @@ OverrideOpt = Annotated[
 ]
 OutOpt = Annotated[
     Path | None,
-    typer.Option("--out", "-o", help="Output folder [default: runs/<name>-<timestamp>]."),
+    typer.Option("--out", "-o", help="Output folder \\[default: runs/<name>-<timestamp>]."),
 ]
 NoPlotOpt = Annotated[bool, typer.Option("--no-plot", help="Do not draw figures.")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print the metrics as JSON, no table.")]
@@ -141,7 +146,7 @@ def parse_overrides(items: Sequence[str], *, what: str = "--set") -> dict[str, A
         try:
             out[path] = yaml.safe_load(text)
         except yaml.YAMLError as exc:
-            reason = str(exc).replace("\n", " ")
+            reason = getattr(exc, "problem", None) or str(exc)
             raise ConfigError(
                 f"{what} {path}: cannot parse the value {text!r} ({reason})"
             ) from None
@@ -220,18 +225,9 @@ def _progress(label: str) -> Iterator[Callable[[float], None]]:
 
 
 def run_ladrc(scenario: LadrcScenario) -> LadrcResult:
-    """Run an LADRC experiment with the scenario's ``params`` as the runner's arguments."""
-    runner = LADRC_RUNNERS[scenario.experiment]
-    signature = inspect.signature(runner)
+    """Run an LADRC experiment (:meth:`~quadmpc.scenario.LadrcScenario.run`)."""
     try:
-        signature.bind(**scenario.params)
-    except TypeError as exc:
-        allowed = ", ".join(signature.parameters)
-        raise ConfigError(
-            f"params: {exc}; allowed for {scenario.experiment!r}: {allowed}"
-        ) from None
-    try:
-        out = runner(**scenario.params)
+        out = scenario.run()
     except (ParameterError, TypeError) as exc:
         raise ConfigError(f"params: {exc}") from None
     return LadrcResult(scenario, out if isinstance(out, list) else [out])
@@ -300,8 +296,13 @@ def metric_rows(label: str, result: Result) -> dict[str, dict[str, Any]]:
     return {label: result.metrics}
 
 
-def metrics_table(rows: Mapping[str, Mapping[str, Any]], patterns: Sequence[str]) -> Table:
-    """Metric/value for one row; otherwise one row per label and one column per metric."""
+def metrics_table(
+    rows: Mapping[str, Mapping[str, Any]], patterns: Sequence[str], *, header: str = "variant"
+) -> Table:
+    """Metric/value for one row; otherwise one row per label and one column per metric.
+
+    Metrics are selected by glob ``patterns`` on their full or their last dotted name.
+    """
     flat = {label: _flatten(m) for label, m in rows.items()}
     keys = [
         k
@@ -314,34 +315,35 @@ def metrics_table(rows: Mapping[str, Mapping[str, Any]], patterns: Sequence[str]
         for key in keys:
             table.add_row(key, _format(values.get(key)))
         return table
-    table = Table("variant", *keys)
+    table = Table(header)
+    for key in keys:
+        table.add_column(key, overflow="fold")
     for label, values in flat.items():
         table.add_row(label, *(_format(values.get(k)) for k in keys))
     return table
 
 
-def _report(
-    rows: Mapping[str, Mapping[str, Any]],
+def _present(
+    results: Mapping[str, Result],
     records: Mapping[str, Path],
     *,
     as_json: bool,
     patterns: Sequence[str] | None,
 ) -> None:
-    """Print the metrics table, or the saved ``metrics.json`` records as JSON."""
+    """Print the metrics table (or the saved ``metrics.json`` records as JSON) of results
+    keyed by variant label (``""`` for a single run), then why any run stopped early."""
+    single = list(results) == [""]
     if as_json:
-        data = {
-            label: json.loads(path.read_text(encoding="utf-8")) for label, path in records.items()
-        }
-        typer.echo(
-            json.dumps(data[""] if list(data) == [""] else data, indent=2, ensure_ascii=False)
-        )
-        return
-    _out.print(metrics_table(rows, patterns or DEFAULT_METRICS))
-
-
-def _stopped_early(label: str, result: Result) -> None:
-    if result.termination.value != "completed":
-        typer.echo(f"{label or result.scenario.name}: {result.message}", err=True)
+        data = {label: read_json(path) for label, path in records.items()}
+        typer.echo(json.dumps(data[""] if single else data, indent=2, ensure_ascii=False))
+    else:
+        rows = {k: v for label, res in results.items() for k, v in metric_rows(label, res).items()}
+        default = RUN_METRICS if len(rows) == 1 else TABLE_METRICS
+        header = "run" if single else "variant"
+        _out.print(metrics_table(rows, patterns or default, header=header))
+    for label, res in results.items():
+        if res.termination.value != "completed":
+            typer.echo(f"{label or res.scenario.name}: {res.message}", err=True)
 
 
 # -- commands --------------------------------------------------------------------------------
@@ -383,8 +385,7 @@ def run(
         except BaseException as exc:
             _record_failure(folder, sc, exc, "simulation")
     _save(result, folder, csv=csv, plot=not no_plot)
-    _report(metric_rows("", result), {"": folder / METRICS_FILE}, as_json=as_json, patterns=metric)
-    _stopped_early("", result)
+    _present({"": result}, {"": folder / METRICS_FILE}, as_json=as_json, patterns=metric)
     typer.echo(f"saved to {folder}", err=True)
 
 
@@ -455,10 +456,7 @@ def compare(
     write_json(folder, COMPARE_FILE, summary)
     if not no_plot:
         save_figures(compare_figures(results), folder)
-    rows = {k: v for label, res in results.items() for k, v in metric_rows(label, res).items()}
-    _report(rows, records, as_json=as_json, patterns=metric)
-    for label, res in results.items():
-        _stopped_early(label, res)
+    _present(results, records, as_json=as_json, patterns=metric)
     typer.echo(f"saved to {folder}", err=True)
 
 
@@ -477,16 +475,14 @@ def show(
         if (folder / COMPARE_FILE).is_file():
             labels = [v["label"] for v in read_json(folder / COMPARE_FILE)["variants"]]
             results = {label: load_result(inside(folder, label)) for label in labels}
-            figures = compare_figures(results)
             records = {label: inside(folder, label) / METRICS_FILE for label in labels}
         else:
             results = {"": load_result(folder)}
-            figures = run_figures(results[""])
             records = {"": folder / METRICS_FILE}
     if not no_plot:
+        figures = run_figures(results[""]) if "" in results else compare_figures(results)
         save_figures(figures, folder)
-    rows = {k: v for label, res in results.items() for k, v in metric_rows(label, res).items()}
-    _report(rows, records, as_json=as_json, patterns=metric)
+    _present(results, records, as_json=as_json, patterns=metric)
 
 
 @app.command()

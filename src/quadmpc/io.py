@@ -340,11 +340,11 @@ def load_result(folder: Path) -> Result:
         raise ConfigError(f"{folder}: not a saved run (no {SCENARIO_FILE})")
     data = yaml.safe_load((folder / SCENARIO_FILE).read_text(encoding="utf-8"))
     scenario = scenario_from_dict(data)
-    status = read_json(folder / METRICS_FILE)
+    status = _restore_floats(read_json(folder / METRICS_FILE))
     if status.get("termination") == "error":
         raise ConfigError(f"{folder}: the run did not finish ({status.get('message')})")
     series = _read_table(folder / TIMESERIES_FILE)
-    metrics = _restore_floats(status["metrics"])
+    metrics = status["metrics"]
     if isinstance(scenario, LadrcScenario):
         infos = status["runs"]
         per_run = [metrics] if len(infos) == 1 else [metrics[info["name"]] for info in infos]
@@ -383,6 +383,8 @@ def _restore_floats(value: Any) -> Any:
     """Undo :func:`_jsonable`'s strings for non-finite floats."""
     if isinstance(value, dict):
         return {k: _restore_floats(v) for k, v in value.items()}
-    if value in ("inf", "-inf", "nan"):
+    if isinstance(value, list):
+        return [_restore_floats(v) for v in value]
+    if isinstance(value, str) and value in ("inf", "-inf", "nan"):
         return float(value)
     return value

@@ -6,8 +6,9 @@
   ``rmse_position`` — RMS of the 3-D position error;
 * for step references, per stepped axis: ``overshoot_pct_<axis>`` and
   ``settling_time_<axis>`` (2 % band of the step, s after the step; ``inf`` if never);
-* ``violation_<loop>_<name>`` — largest excursion of the plant beyond each state bound of
-  each MPC loop (0 when respected), ``violation_rotor`` beyond the rotor limits;
+* ``violation_<loop>_<name>`` — largest excursion beyond each bound of each MPC loop (0
+  when respected): of the plant state for state bounds, of the loop's commanded input for
+  input bounds; ``violation_rotor`` of the applied rotor commands beyond their limits;
 * ``effort_w_rms`` — RMS deviation of the rotor commands from hover;
   ``saturation_fraction`` — share of plant steps with a clipped rotor;
 * per loop: ``fallbacks_<loop>``, ``solves_<loop>``, ``solve_us_median_<loop>``,
@@ -24,6 +25,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from quadmpc.dynamics import DISTURBANCE_NAMES, STATE_NAMES, Quadrotor
+from quadmpc.linearize import SUBSYSTEMS
+from quadmpc.scenario import LOOP_SUBSYSTEM
 
 if TYPE_CHECKING:
     from quadmpc.sim import SimResult
@@ -83,6 +86,13 @@ def compute_metrics(result: SimResult) -> dict[str, Any]:
         for name, (lo, hi) in cfg.bounds.items():
             if name in STATE_NAMES:
                 v = result.x[:, STATE_NAMES.index(name)]
+                m[f"violation_{loop}_{name}"] = float(max(0.0, np.max(v - hi), np.max(lo - v)))
+        _, inputs = SUBSYSTEMS[LOOP_SUBSYSTEM[loop]]
+        commanded = result.loops[loop]["u"] if loop in result.loops else np.empty((0, 0))
+        for j, name in enumerate(inputs):
+            if name in cfg.bounds and commanded.size:
+                lo, hi = cfg.bounds[name]
+                v = commanded[:, j]
                 m[f"violation_{loop}_{name}"] = float(max(0.0, np.max(v - hi), np.max(lo - v)))
     p = result.params
     m["violation_rotor"] = float(max(0.0, np.max(result.w - p.w_max), np.max(p.w_min - result.w)))

@@ -18,6 +18,7 @@ outer loops receive the trajectory's preview.
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from fractions import Fraction
 from typing import ClassVar
@@ -75,7 +76,7 @@ def _base_period(periods: list[float]) -> float:
     return num / den
 
 
-class QuadController:
+class QuadController(ABC):
     """Shared machinery of the architectures: loops, estimator, timing, mixing, logs."""
 
     outer_names: tuple[str, ...] = ()
@@ -119,11 +120,13 @@ class QuadController:
             self._solve_inner(due, t, x, reference)
         return self.command
 
+    @abstractmethod
     def _solve_outer(self, loop: MPCLoop, t: float, x: np.ndarray, ref: Reference) -> None:
-        raise NotImplementedError
+        """Solve an outer loop on the trajectory's preview."""
 
+    @abstractmethod
     def _solve_inner(self, loops: list[MPCLoop], t: float, x: np.ndarray, ref: Reference) -> None:
-        raise NotImplementedError
+        """Solve the due inner loops and set the new command."""
 
     def logs(self) -> dict[str, dict[str, np.ndarray]]:
         """Per-loop solve logs as arrays."""
@@ -143,18 +146,17 @@ class SISOController(QuadController):
 
     def _solve_inner(self, loops: list[MPCLoop], t: float, x: np.ndarray, ref: Reference) -> None:
         U = self.command.U.copy()
-        # One reference sample per horizon grid shared by the loops that tick now.
+        # Previews are shared by the loops that tick now on the same horizon grid.
+        tilts: dict[tuple[float, int], tuple[np.ndarray, np.ndarray]] = {}
         samples: dict[tuple[float, int], ReferenceSample] = {}
         for loop in loops:
             times = t + loop.preview_offsets
+            key = (loop.cfg.Ts, loop.cfg.N)
             if loop.name in ("theta", "phi"):
-                tx = self.loops["x"].plan_at(times)[:, 0]
-                ty = self.loops["y"].plan_at(times)[:, 0]
-                if self.cfg.yaw_compensation:
-                    tx, ty = yaw_rotate(tx, ty, x[8])
-                r = (tx if loop.name == "theta" else ty)[:, None]
+                if key not in tilts:
+                    tilts[key] = self._tilt_preview(times, x[8])
+                r = tilts[key][0 if loop.name == "theta" else 1][:, None]
             else:
-                key = (loop.cfg.Ts, loop.cfg.N)
                 if key not in samples:
                     samples[key] = ref.sample(times)
                 s = samples[key]
@@ -162,6 +164,13 @@ class SISOController(QuadController):
             sol = loop.solve(t, x, r, self._loop_d(loop, x))
             U[{"z": 0, "phi": 1, "theta": 2, "psi": 3}[loop.name]] = sol.u0[0]
         self._hold(self.quad.mix(U), t)
+
+
+    def _tilt_preview(self, times: np.ndarray, psi: float) -> tuple[np.ndarray, np.ndarray]:
+        """Pitch and roll references from the x and y plans at the given times."""
+        tx = self.loops["x"].plan_at(times)[:, 0]
+        ty = self.loops["y"].plan_at(times)[:, 0]
+        return yaw_rotate(tx, ty, psi) if self.cfg.yaw_compensation else (tx, ty)
 
 
 class CascadeController(QuadController):

@@ -1,0 +1,290 @@
+"""The ``quadmpc`` command line, end to end: files written, tables printed, bad input refused."""
+
+import io
+import json
+import os
+import re
+import subprocess
+import sys
+from importlib import metadata, resources
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from rich.console import Console
+from typer.testing import CliRunner
+
+from quadmpc import cli
+from quadmpc.errors import SimulationError
+from quadmpc.io import load_result
+from quadmpc.scenario import load_scenario
+from quadmpc.sim import simulate
+
+ENV = {**os.environ, "MPLBACKEND": "Agg", "COLUMNS": "200"}
+SIX = "[x, y, z, phi, theta, psi]"
+FIGURES = ("positions", "angles", "inputs", "disturbances", "trajectory")
+DATA_FILES = (
+    "scenario.yaml",
+    "timeseries.parquet",
+    "timeseries.csv",
+    "loops.parquet",
+    "metrics.json",
+)
+
+
+def quadmpc(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "quadmpc.cli", *args],
+        cwd=cwd,
+        env=ENV,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+
+
+def _table_rows(stdout: str) -> dict[str, list[str]]:
+    """The body rows of a rich table: first cell → the other cells."""
+    rows = {}
+    for line in stdout.splitlines():
+        cells = [c.strip() for c in line.strip().strip("│").split("│")]
+        if line.startswith("│") and cells[0]:
+            rows[cells[0]] = cells[1:]
+    return rows
+
+
+@pytest.fixture(scope="module")
+def main_job(tmp_path_factory) -> Path:
+    """The README's main-job command, shortened: ``quadmpc run thesis-fig-4.13``."""
+    cwd = tmp_path_factory.mktemp("main-job")
+    proc = quadmpc("run", "thesis-fig-4.13", "--set", "duration=2", "--csv", cwd=cwd)
+    assert proc.returncode == 0, proc.stderr
+    (folder,) = (cwd / "runs").iterdir()
+    assert re.fullmatch(r"thesis-fig-4\.13-\d{8}-\d{6}", folder.name)
+    assert "Traceback" not in proc.stderr
+    (folder / "stdout.txt").write_text(proc.stdout)  # for the table test; not a run file
+    return folder
+
+
+def test_run_writes_every_file(main_job):
+    expected = set(DATA_FILES) | {f"{s}.{ext}" for s in FIGURES for ext in ("png", "pdf")}
+    expected.add("stdout.txt")
+    assert {p.name for p in main_job.iterdir()} == expected
+
+
+def test_run_time_series_reloads_to_the_same_arrays(main_job):
+    saved = load_result(main_job)
+    again = simulate(load_scenario(main_job / "scenario.yaml"))
+    assert saved.scenario.duration == 2.0 and len(saved.t) == 2001
+    for name in ("t", "x", "U", "w", "d_true", "d_est", "ref_pos"):
+        np.testing.assert_array_equal(getattr(saved, name), getattr(again, name), err_msg=name)
+    csv = pd.read_csv(main_job / "timeseries.csv")
+    np.testing.assert_allclose(csv[["x", "y", "z"]].to_numpy(), saved.x[:, :3], rtol=1e-12)
+
+
+def test_run_prints_the_metrics_table(main_job):
+    record = json.loads((main_job / "metrics.json").read_text())
+    assert record["termination"] == "completed"
+    rows = _table_rows((main_job / "stdout.txt").read_text())
+    assert rows["termination"] == ["completed"]
+    for key in ("rmse_x", "rmse_z", "disturbance_rmse_az", "fallbacks_total"):
+        assert rows[key] == [f"{record['metrics'][key]:.4g}"], key
+    assert rows["fallbacks_total"] == ["0"]
+
+
+def test_show_redraws_from_the_saved_folder(main_job, tmp_path):
+    for png in main_job.glob("*.png"):
+        png.unlink()
+    proc = quadmpc("show", str(main_job), "--json", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout) == json.loads((main_job / "metrics.json").read_text())
+    assert {p.stem for p in main_job.glob("*.png")} == set(FIGURES)
+
+
+def test_compare_prints_one_row_per_variant(tmp_path):
+    out = tmp_path / "cmp"
+    proc = quadmpc(
+        "compare", "thesis-fig-4.13", "--set", "duration=2", "--no-plot", "--out", str(out),
+        "--variant", "none:controller.estimator.kind=none",
+        "--variant", f"eso6:controller.estimator.kind=eso,controller.estimator.channels={SIX}",
+        cwd=tmp_path,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    rows = _table_rows(proc.stdout)
+    assert list(rows) == ["none", "eso6"]
+    header = next(ln for ln in proc.stdout.splitlines() if "variant" in ln)
+    column = [c.strip() for c in header.strip("┃").split("┃")].index("rmse_x") - 1
+    for label in rows:
+        saved = load_result(out / label)
+        assert saved.scenario.seed == 1
+        assert rows[label][column] == f"{saved.metrics['rmse_x']:.4g}"
+    assert load_result(out / "eso6").scenario.controller.estimator.channels == (
+        "x", "y", "z", "phi", "theta", "psi",
+    )  # fmt: skip
+    summary = json.loads((out / "compare.json").read_text())
+    assert [v["label"] for v in summary["variants"]] == ["none", "eso6"]
+    # Estimating x and y as well removes most of the wind's tracking error.
+    assert (
+        load_result(out / "eso6").metrics["rmse_x"]
+        < 0.7 * load_result(out / "none").metrics["rmse_x"]
+    )
+
+
+def test_list_lists_every_preset_file(tmp_path):
+    proc = quadmpc("list", cwd=tmp_path)
+    assert proc.returncode == 0
+    listed = [line.split()[0] for line in proc.stdout.splitlines()]
+    files = sorted(
+        Path(e.name).stem
+        for e in (resources.files("quadmpc") / "scenarios").iterdir()
+        if e.name.endswith((".yaml", ".toml"))
+    )
+    assert sorted(listed) == files and len(files) >= 1
+    line = next(ln for ln in proc.stdout.splitlines() if ln.startswith("thesis-fig-4.13 "))
+    assert "Fig. 4.13" in line
+
+
+def test_info_prints_versions():
+    result = CliRunner().invoke(cli.app, ["info"])
+    assert result.exit_code == 0
+    versions = dict(line.split() for line in result.output.splitlines() if line.strip())
+    assert versions["numpy"] == metadata.version("numpy")
+    assert set(cli.PACKAGES) <= set(versions)
+
+
+def test_every_command_has_help_with_an_example():
+    for command in ("list", "run", "compare", "show", "info"):
+        result = CliRunner().invoke(cli.app, [command, "--help"], env={"COLUMNS": "200"})
+        assert result.exit_code == 0
+        assert f"Example: quadmpc {command}" in result.output
+
+
+# -- bad input -------------------------------------------------------------------------------
+BAD_FILES = {
+    "unknown.yaml": "name: x\nduration: 2\nreference: {kind: step}\nbogus: 1\n",
+    "malformed.yaml": "name: x\nduration: [2,\n",
+    "tag.yaml": "!!python/object/apply:os.system ['echo pwned']\n",
+    "wrong-type.toml": 'name = "x"\nduration = "long"\n[reference]\nkind = "step"\n',
+}
+BAD_CASES = [
+    (["run", "unknown.yaml"], "bogus: Extra inputs are not permitted"),
+    (["run", "malformed.yaml"], "malformed.yaml: malformed file"),
+    (["run", "tag.yaml"], "could not determine a constructor for the tag"),
+    (["run", "wrong-type.toml"], "duration: Input should be a valid number"),
+    (
+        ["run", "thesis-fig-4.13", "--set", "duration=-1"],
+        "duration: Input should be greater than 0",
+    ),
+    (["run", "thesis-fig-4.13", "--set", "controller.loops.x.N=0"], "controller.loops.x.N"),
+    (
+        ["run", "thesis-fig-4.13", "--set", "controller.estimator.kind=kalman"],
+        "'none', 'luenberger'",
+    ),
+    (["run", "thesis-fig-4.13", "--set", "controller.nope=1"], "controller.nope: Extra inputs"),
+    (["run", "thesis-fig-4.13", "--set", "seed=[1"], "--set seed: cannot parse the value '[1'"),
+    (["run", "thesis-fig-4.13", "--set", "seed=!!python/object/apply:os.getpid []"], "--set seed"),
+    (["run", "thesis-fig-4.13", "--set", "noequals"], "expected path.to.field=value"),
+    (["run", "thesis-fig-4.13", "--set", "duration=2.0005"], "not an integer multiple"),
+    (["run", "../scenarios/thesis-fig-4.13"], "neither a scenario file"),
+    (["run", "no-such-preset"], "unknown scenario 'no-such-preset'; presets: "),
+    (["run", "thesis-fig-4.3", "--set", "params.K=-1"], "params: K: must be finite and positive"),
+    (["run", "thesis-fig-4.13", "--out", "taken"], "not empty"),
+    (["compare", "thesis-fig-4.13", "--variant", "../up:seed=2"], "label '../up'"),
+    (["compare", "thesis-fig-4.13", "--variant", "a:seed=x"], "seed: Input should be a valid"),
+    (["show", "taken"], "not a saved run"),
+]
+
+
+@pytest.fixture
+def workdir(tmp_path, monkeypatch):
+    for name, text in BAD_FILES.items():
+        (tmp_path / name).write_text(text)
+    (tmp_path / "taken").mkdir()
+    (tmp_path / "taken" / "notes.txt").write_text("mine")
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def _tree(folder: Path) -> dict[str, float]:
+    return {str(p.relative_to(folder)): p.stat().st_mtime for p in folder.rglob("*")}
+
+
+@pytest.mark.parametrize(("args", "message"), BAD_CASES, ids=[" ".join(a) for a, _ in BAD_CASES])
+def test_bad_input_exits_2_and_writes_nothing(workdir, args, message):
+    before = _tree(workdir)
+    result = CliRunner().invoke(cli.app, args, env={"COLUMNS": "200"})
+    assert result.exit_code == 2, result.output
+    assert message in result.output
+    assert result.output.startswith("error: ")
+    assert "Traceback" not in result.output
+    assert _tree(workdir) == before
+
+
+def test_bad_input_through_the_console_script(workdir):
+    for args, message in (BAD_CASES[2], BAD_CASES[12]):
+        proc = quadmpc(*args, cwd=workdir)
+        assert proc.returncode == 2
+        assert message in proc.stderr and "Traceback" not in proc.stderr
+        assert proc.stdout == ""
+    assert not (workdir / "runs").exists()
+
+
+# -- errors during a run ---------------------------------------------------------------------
+def _listing(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir())
+
+
+def test_an_error_while_saving_leaves_no_partial_file(tmp_path, monkeypatch):
+    real = pd.DataFrame.to_parquet
+
+    def half_written(self, path, *args, **kwargs):
+        Path(path).write_bytes(b"PAR1 half")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(pd.DataFrame, "to_parquet", half_written)
+    out = tmp_path / "run"
+    result = CliRunner().invoke(cli.app, ["run", "thesis-fig-4.13", "--set", "duration=1",
+                                          "--no-plot", "--out", str(out)])  # fmt: skip
+    monkeypatch.setattr(pd.DataFrame, "to_parquet", real)
+    assert result.exit_code != 0
+    assert isinstance(result.exception, OSError)
+    # Nothing half-written under a final name, no temporary left over.
+    assert _listing(out) == ["metrics.json", "scenario.yaml"]
+    record = json.loads((out / "metrics.json").read_text())
+    assert record["termination"] == "error"
+    assert "saving" in record["message"] and "No space left on device" in record["message"]
+    assert load_scenario(out / "scenario.yaml").duration == 1.0
+
+
+@pytest.mark.parametrize(
+    ("error", "code"), [(SimulationError("solver exploded"), 1), (KeyboardInterrupt(), 130)]
+)
+def test_an_error_during_the_simulation_is_recorded(tmp_path, monkeypatch, error, code):
+    def failing(scenario, *, progress):
+        progress(0.5)
+        raise error
+
+    monkeypatch.setattr(cli, "simulate", failing)
+    out = tmp_path / "run"
+    result = CliRunner().invoke(cli.app, ["run", "thesis-fig-4.13", "--out", str(out)])
+    assert result.exit_code == code
+    assert _listing(out) == ["metrics.json", "scenario.yaml"]
+    record = json.loads((out / "metrics.json").read_text())
+    assert record["termination"] == "error"
+    assert record["message"].startswith("stopped during simulation: " + type(error).__name__)
+    assert "recorded in" in result.output
+
+
+def test_progress_bar_only_for_runs_longer_than_the_delay(monkeypatch):
+    def shown(delay: float) -> str:
+        buffer = io.StringIO()
+        monkeypatch.setattr(cli, "_err", Console(file=buffer, force_terminal=True, width=80))
+        monkeypatch.setattr(cli, "_PROGRESS_DELAY", delay)
+        with cli._progress("demo") as update:
+            for k in range(11):
+                update(k / 10)
+        return buffer.getvalue()
+
+    assert "100%" in shown(0.0) and "demo" in shown(0.0)
+    assert shown(60.0) == ""
