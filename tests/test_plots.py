@@ -127,9 +127,11 @@ def test_save_figures_writes_png_and_pdf(runs, tmp_path):
 
 
 def test_importing_plots_leaves_pyplot_and_the_backend_alone():
+    # Read the raw rcParams entry: matplotlib.get_backend() itself imports pyplot.
     code = (
-        "import matplotlib, sys; before = matplotlib.get_backend(); import quadmpc.plots; "
-        "print('matplotlib.pyplot' in sys.modules, matplotlib.get_backend() == before)"
+        "import matplotlib, sys; raw = lambda: dict.__getitem__(matplotlib.rcParams, 'backend'); "
+        "before = raw(); import quadmpc.plots; "
+        "print('matplotlib.pyplot' in sys.modules, raw() == before)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "True"]

@@ -1,6 +1,7 @@
 """Scenario schema: presets, overrides, units, and errors that name the field."""
 
 import math
+import re
 
 import pytest
 
@@ -109,3 +110,29 @@ def test_ladrc_scenario_params_checked():
         load_scenario("thesis-fig-4.3", {"params.gain": 3})
     res = load_scenario("thesis-fig-4.3").run()
     assert res.metrics["settling_time"] < 1.2  # T_r = 1 s, 2 % band
+
+
+def test_overriding_one_bound_keeps_the_others():
+    sc = load_scenario("thesis-fig-4.13", {"controller.loops.x.bounds.x": [-3, 3]})
+    b = sc.controller.loops["x"].bounds
+    assert b["x"] == (-3.0, 3.0)
+    assert b["vx"] == (-2.0, 2.0) and b["theta"] == pytest.approx((-0.17453, 0.17453), abs=1e-5)
+    sc = load_scenario("thesis-fig-4.13", {"controller.loops.x.bounds.vx": None})
+    assert "vx" not in sc.controller.loops["x"].bounds
+
+
+def test_virtual_inputs_must_stay_bounded():
+    with pytest.raises(ConfigError, match=r"loops\.x\.bounds\.theta: required"):
+        load_scenario("thesis-fig-4.13", {"controller.loops.x.bounds.theta": None})
+
+
+@pytest.mark.parametrize(
+    ("override", "fragment"),
+    [
+        ({"controller.loops.z.rate_bounds.F": [1, 2]}, "lower <= 0 <= upper"),
+        ({"controller.loops.z.bounds.F": [500, 600]}, "controller.loops.z.bounds.F"),
+    ],
+)
+def test_input_bounds_checked_against_vehicle(override, fragment):
+    with pytest.raises(ConfigError, match=re.escape(fragment)):
+        load_scenario("thesis-fig-4.13", override)

@@ -186,3 +186,69 @@ def test_to_pandas_columns():
     assert len(df) == len(r.t)
     np.testing.assert_array_equal(df["z"].to_numpy(), r.x[:, 2])
     assert {"F", "w1", "d_az", "dhat_az", "ref_x", "ref_psi"} <= set(df.columns)
+
+
+def test_controller_called_too_rarely_counts_skipped_ticks():
+    sc = quadmpc.load_scenario("thesis-fig-4.13")
+    ctrl = quadmpc.build_controller(sc)
+    ref = sc.make_reference()
+    x = np.zeros(12)
+    x[0:3] = ref.initial_position
+    ctrl.reset(x, 0.0)
+    for j in range(10):  # every 0.1 s, while the ESOs want 0.01 s
+        ctrl.update(0.1 * j, x, ref)
+    assert ctrl.skipped_ticks == 9 * 9
+    ctrl.reset(x, 0.0)
+    for j in range(100):
+        ctrl.update(0.01 * j, x, ref)
+    assert ctrl.skipped_ticks == 0
+
+
+def test_luenberger_channels_select_disturbance_directions():
+    sc = quadmpc.load_scenario(
+        "thesis-fig-3.16",
+        {
+            "duration": 3.0,
+            "controller.architecture": "cascade",
+            "controller.estimator.channels": ["z"],
+        },
+    )
+    r = quadmpc.simulate(sc)
+    finite = np.isfinite(r.d_est[-1])
+    np.testing.assert_array_equal(finite, [False, False, True, False, False, False])
+
+
+@pytest.mark.parametrize("estimator", ["none", "eso", "luenberger"])
+def test_nonfinite_measurement_gives_safe_command(estimator):
+    sc = quadmpc.load_scenario("thesis-fig-4.13", {"controller.estimator.kind": estimator})
+    ctrl = quadmpc.build_controller(sc)
+    ref = sc.make_reference()
+    x = np.zeros(12)
+    x[0:3] = ref.initial_position
+    ctrl.reset(x, 0.0)
+    bad = x.copy()
+    bad[7] = np.nan
+    cmd = ctrl.update(0.0, bad, ref)
+    p = sc.vehicle.params()
+    assert np.all(np.isfinite(cmd.w)) and np.all((cmd.w >= p.w_min) & (cmd.w <= p.w_max))
+    cmd = ctrl.update(0.1, x, ref)  # and it recovers with good data
+    assert np.all(np.isfinite(cmd.U))
+
+
+def test_step_at_time_zero_starts_from_start():
+    sc = quadmpc.load_scenario(
+        "thesis-fig-3.9",
+        {"duration": 1.0, "reference": {"kind": "step", "target": [1, 0, 1], "time": 0.0}},
+    )
+    r = quadmpc.simulate(sc)
+    np.testing.assert_array_equal(r.x[0, 0:3], [0, 0, 0])
+
+
+def test_without_preview_the_loops_hold_the_current_reference():
+    with_preview = quadmpc.simulate(quadmpc.load_scenario("thesis-fig-3.9", {"duration": 1.0}))
+    held = quadmpc.simulate(
+        quadmpc.load_scenario("thesis-fig-3.9", {"duration": 1.0, "controller.preview": False})
+    )
+    # Before the step at t = 1 s a held reference leaves the vehicle at rest; preview does not.
+    assert np.max(np.abs(held.x[:, 0:3])) < 1e-9
+    assert np.max(np.abs(with_preview.x[:, 0])) > 1e-3

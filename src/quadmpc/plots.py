@@ -105,9 +105,11 @@ def attitude_commands(result: SimResult) -> dict[str, tuple[np.ndarray, np.ndarr
     """
     out = {}
     for loop, log in result.loops.items():
+        # A logged reference is the first previewed one: the target for t + Ts.
+        t_ref = log["t"] + result.scenario.controller.loops[loop].Ts
         for j, name in enumerate(LOOP_OUTPUTS[loop]):
             if name in ("phi", "theta", "psi") and len(log["t"]):
-                out[name] = (log["t"], np.reshape(log["ref"], (len(log["t"]), -1))[:, j])
+                out[name] = (t_ref, np.reshape(log["ref"], (len(log["t"]), -1))[:, j])
     out.setdefault("psi", (result.t, result.ref_yaw))
     return out
 

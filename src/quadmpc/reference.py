@@ -245,6 +245,16 @@ class Step(Reference):
         zeros3 = np.zeros((t.size, 3))
         return out[:, :3], zeros3, zeros3.copy(), out[:, 3], np.zeros(t.size)
 
+    @property
+    def initial_position(self) -> np.ndarray:
+        """The ``start`` position: a step at ``t = 0`` still starts the vehicle there."""
+        return self._values[:3, 0].copy()
+
+    @property
+    def initial_yaw(self) -> float:
+        """The ``start_yaw``."""
+        return float(self._values[3, 0])
+
     def describe(self) -> str:
         first, last = self._values[:, 0], self._values[:, -1]
         times = np.unique(self._times)

@@ -34,6 +34,7 @@ from pydantic import (
     model_validator,
 )
 
+from quadmpc.dynamics import STATE_NAMES
 from quadmpc.errors import ConfigError, ParameterError
 from quadmpc.linearize import SUBSYSTEMS
 from quadmpc.params import QuadParams
@@ -117,6 +118,12 @@ class LoopConfig(_Model):
         for key, (lo, hi) in {**self.bounds, **self.rate_bounds}.items():
             if lo > hi:
                 raise ValueError(f"bound {key!r}: lower {lo} > upper {hi}")
+        for key, (lo, hi) in self.rate_bounds.items():
+            if lo > 0 or hi < 0:
+                raise ValueError(
+                    f"rate_bounds {key!r}: need lower <= 0 <= upper (holding the input must be "
+                    f"allowed), got [{lo}, {hi}]"
+                )
         return self
 
 
@@ -192,7 +199,6 @@ LOOP_OUTPUTS = {
     "outer": ("x", "y", "z"),
     "inner": ("vz", "phi", "theta", "psi"),
 }
-ESTIMATED_CHANNELS = ("x", "y", "z", "phi", "theta", "psi")
 
 
 class ESOConfig(_Model):
@@ -244,6 +250,8 @@ class ControllerConfig(_Model):
     estimator: EstimatorConfig = Field(default_factory=EstimatorConfig)
     yaw_compensation: bool = True
     """Rotate the outer loops' tilt commands by the current yaw (exact at any heading)."""
+    preview: bool = True
+    """Give the loops the trajectory over their horizon; false holds r(t) over it."""
 
     @model_validator(mode="before")
     @classmethod
@@ -268,7 +276,12 @@ class ControllerConfig(_Model):
                 cfg = cfg.model_dump()
             if not isinstance(cfg, Mapping):
                 raise ValueError(f"loops.{name}: expected a mapping")
-            loops[name] = {**loops[name], **cfg}
+            merged = {**loops[name], **cfg}
+            for key in ("bounds", "rate_bounds"):  # per-name merge; null removes a bound
+                if isinstance(cfg.get(key), Mapping):
+                    both = {**loops[name].get(key, {}), **cfg[key]}
+                    merged[key] = {k: v for k, v in both.items() if v is not None}
+            loops[name] = merged
         data["loops"] = loops
         return data
 
@@ -287,6 +300,12 @@ class ControllerConfig(_Model):
                     raise ValueError(
                         f"loops.{loop}.rate_bounds: unknown input {key!r}; allowed: "
                         f"{', '.join(inputs)}"
+                    )
+            for key in inputs:
+                if key in STATE_NAMES and key not in cfg.bounds:
+                    raise ValueError(
+                        f"loops.{loop}.bounds.{key}: required — {key} is a virtual input "
+                        "(a command to an inner loop) and has no physical limit"
                     )
             n_out = len(LOOP_OUTPUTS[loop])
             if isinstance(cfg.Q, list) and len(cfg.Q) != n_out:
@@ -328,7 +347,22 @@ class QuadrotorScenario(_Model):
     def _check_parts(self) -> QuadrotorScenario:
         self.make_reference()
         self.make_disturbances()
+        self._check_input_bounds()
         return self
+
+    def _check_input_bounds(self) -> None:
+        """Input bounds must leave room inside the vehicle's physical limits."""
+        from quadmpc.control.loops import input_limits
+        from quadmpc.dynamics import Quadrotor
+
+        limits = input_limits(Quadrotor(self.vehicle.params()))
+        for loop, cfg in self.controller.loops.items():
+            for key, (lo, hi) in cfg.bounds.items():
+                if key in limits and (lo > limits[key][1] or hi < limits[key][0]):
+                    raise ValueError(
+                        f"controller.loops.{loop}.bounds.{key}: [{lo}, {hi}] lies outside the "
+                        f"vehicle's limits [{limits[key][0]:.6g}, {limits[key][1]:.6g}]"
+                    )
 
     def make_reference(self) -> Any:
         """Build the reference object described by ``reference``."""

@@ -184,7 +184,7 @@ def simulate(
     t_plant = t_ctrl = 0.0
     max_dist, max_tilt = scenario.plant.max_distance, scenario.plant.max_tilt
     report_every = max(1, n_steps // per_tick // 100)
-    last = 0  # index of the last valid state
+    last = filled = 0  # index of the last valid state; rows with a command logged
     for j, k in enumerate(range(0, n_steps, per_tick)):
         c0 = time.perf_counter()
         try:
@@ -195,6 +195,7 @@ def simulate(
             break
         c1 = time.perf_counter()
         steps = min(per_tick, n_steps - k)
+        filled = k + steps  # rows [k, filled) carry this command
         U[k : k + steps] = cmd.U
         w[k : k + steps] = cmd.w
         sat[k : k + steps] = cmd.saturated
@@ -219,11 +220,11 @@ def simulate(
             break
         if progress is not None and j % report_every == 0:
             progress(k / n_steps)
-    # The last state's row repeats the command applied before it (or the initial hold).
-    if last > 0:
+    # A last state no command acted on repeats the one before it (or the initial hold).
+    if 0 < last and last >= filled:
         for arr in (U, w, sat, d_est):
             arr[last] = arr[last - 1]
-    else:
+    elif last == 0:
         U[0], w[0], sat[0] = ctrl.command.U, ctrl.command.w, ctrl.command.saturated
         d_est[0] = ctrl.estimator.accel
     keep = slice(0, last + 1)

@@ -9,8 +9,12 @@
   ``[ż, φ, θ, ψ, φ̇, θ̇, ψ̇]`` (3.18) whose inputs are the rotor commands.
 
 A controller does not depend on the simulator: ``reset(x0, t0)``, then
-``update(t, x, reference)`` at any rate; each loop and estimator keeps its own timing from
-``t`` and ticks at exactly ``t0 + k·Ts``. Between ticks the last command is held. Inner
+``update(t, x, reference)`` at every multiple of ``base_period`` (the largest period of
+which every loop and observer period is a multiple; :func:`quadmpc.simulate` does so).
+Each loop and estimator keeps its own timing from ``t`` and ticks at exactly
+``t0 + k·Ts``; between ticks the last command is held. Called less often, a loop ticks at
+its latest due time and the ticks it missed are counted in ``skipped_ticks`` (an observer
+designed for its period is then run at another one: avoid it). Inner
 loops receive the outer loops' plans, sampled on their own horizon, as reference preview;
 outer loops receive the trajectory's preview.
 """
@@ -25,9 +29,9 @@ from typing import ClassVar
 
 import numpy as np
 
-from quadmpc.control.estimators import applied_loop_input, make_estimator
+from quadmpc.control.estimators import make_estimator
 from quadmpc.control.loops import MPCLoop
-from quadmpc.dynamics import Quadrotor
+from quadmpc.dynamics import INPUT_NAMES, Quadrotor
 from quadmpc.reference import Reference, ReferenceSample
 from quadmpc.scenario import ControllerConfig
 
@@ -89,7 +93,7 @@ class QuadController(ABC):
         self.estimator = make_estimator(quad, cfg.estimator, self.loops)
         self.periods = [lp.cfg.Ts for lp in self.loops.values()] + list(self.estimator.periods)
         self.base_period = _base_period(self.periods)
-        self._x0, self._w0 = quad.hover()
+        self._w0 = quad.hover()[1]
         self._hold(self._w0, 0.0)
 
     def _hold(self, w: np.ndarray, t: float) -> None:
@@ -104,7 +108,7 @@ class QuadController(ABC):
         self.estimator.reset(t0, np.asarray(x0, dtype=float), self.command.U)
 
     def _loop_d(self, loop: MPCLoop, x: np.ndarray) -> np.ndarray:
-        u_prev = applied_loop_input(loop, self.command.U, self.command.w)
+        u_prev = loop.applied_input(self.command.U, self.command.w)
         return self.estimator.loop_disturbance(loop, x, u_prev)
 
     def update(self, t: float, x: np.ndarray, reference: Reference) -> Command:
@@ -119,6 +123,21 @@ class QuadController(ABC):
         if due:
             self._solve_inner(due, t, x, reference)
         return self.command
+
+    def _times(self, t: float, loop: MPCLoop) -> np.ndarray:
+        """Times of the loop's reference preview: its horizon, or ``t`` held without preview."""
+        return t + loop.preview_offsets if self.cfg.preview else np.full(loop.cfg.N, t)
+
+    def _preview(self, ref: Reference, t: float, loop: MPCLoop) -> ReferenceSample:
+        """The trajectory at the loop's preview times."""
+        return ref.sample(self._times(t, loop))
+
+    @property
+    def skipped_ticks(self) -> int:
+        """Ticks of loops and estimators skipped because ``update`` was called too rarely."""
+        scheds = [lp.schedule for lp in self.loops.values()]
+        scheds += [s for s in (getattr(self.estimator, "schedule", None),) if s is not None]
+        return sum(s.skipped for s in scheds)
 
     @abstractmethod
     def _solve_outer(self, loop: MPCLoop, t: float, x: np.ndarray, ref: Reference) -> None:
@@ -141,7 +160,7 @@ class SISOController(QuadController):
     _POS: ClassVar[dict[str, int]] = {"x": 0, "y": 1, "z": 2}
 
     def _solve_outer(self, loop: MPCLoop, t: float, x: np.ndarray, ref: Reference) -> None:
-        s = ref.sample(t + loop.preview_offsets)
+        s = self._preview(ref, t, loop)
         loop.solve(t, x, s.pos[:, self._POS[loop.name], None], self._loop_d(loop, x))
 
     def _solve_inner(self, loops: list[MPCLoop], t: float, x: np.ndarray, ref: Reference) -> None:
@@ -150,7 +169,7 @@ class SISOController(QuadController):
         tilts: dict[tuple[float, int], tuple[np.ndarray, np.ndarray]] = {}
         samples: dict[tuple[float, int], ReferenceSample] = {}
         for loop in loops:
-            times = t + loop.preview_offsets
+            times = self._times(t, loop)
             key = (loop.cfg.Ts, loop.cfg.N)
             if loop.name in ("theta", "phi"):
                 if key not in tilts:
@@ -158,11 +177,11 @@ class SISOController(QuadController):
                 r = tilts[key][0 if loop.name == "theta" else 1][:, None]
             else:
                 if key not in samples:
-                    samples[key] = ref.sample(times)
+                    samples[key] = self._preview(ref, t, loop)
                 s = samples[key]
                 r = s.yaw[:, None] if loop.name == "psi" else s.pos[:, 2, None]
             sol = loop.solve(t, x, r, self._loop_d(loop, x))
-            U[{"z": 0, "phi": 1, "theta": 2, "psi": 3}[loop.name]] = sol.u0[0]
+            U[INPUT_NAMES.index(loop.model.inputs[0])] = sol.u0[0]
         self._hold(self.quad.mix(U), t)
 
 
@@ -180,17 +199,16 @@ class CascadeController(QuadController):
     inner_names = ("inner",)
 
     def _solve_outer(self, loop: MPCLoop, t: float, x: np.ndarray, ref: Reference) -> None:
-        s = ref.sample(t + loop.preview_offsets)
+        s = self._preview(ref, t, loop)
         loop.solve(t, x, s.pos, self._loop_d(loop, x))
 
     def _solve_inner(self, loops: list[MPCLoop], t: float, x: np.ndarray, ref: Reference) -> None:
         (loop,) = loops
-        times = t + loop.preview_offsets
-        plan = self.loops["outer"].plan_at(times)  # columns θ, φ, ż
+        plan = self.loops["outer"].plan_at(self._times(t, loop))  # columns θ, φ, ż
         tx, ty = plan[:, 0], plan[:, 1]
         if self.cfg.yaw_compensation:
             tx, ty = yaw_rotate(tx, ty, x[8])
-        r = np.column_stack([plan[:, 2], ty, tx, ref.sample(times).yaw])
+        r = np.column_stack([plan[:, 2], ty, tx, self._preview(ref, t, loop).yaw])
         sol = loop.solve(t, x, r, self._loop_d(loop, x))
         self._hold(sol.u0, t)
 

@@ -3,17 +3,20 @@
 Each estimator turns measurements into the additive disturbance ``d`` of every MPC
 loop's prediction model ``x⁺ = A x + B u + d`` (3.25, 4.38). Three kinds:
 
-* :class:`NoEstimator` — ``d`` is the model's known affine term only (gravity).
+* :class:`NoEstimator` — ``d = cd``, the model's known affine term only (gravity).
 * :class:`ESOEstimator` — one discrete second-order ESO per channel (4.35–4.37) at its own
   rate (0.01 s in the thesis). A channel's total disturbance f̂ is an acceleration; the
   part the loop model already contains (gravity for z) is subtracted, and the rest enters
   each loop as ``d = cd + Ed·â`` (ZOH of a held acceleration).
-* :class:`LuenbergerEstimator` — a Luenberger observer on each chosen loop's model
-  augmented with a constant state disturbance (3.26–3.30), run at the loop's rate; its
-  ``d̂`` is the loop's ``d`` directly.
+* :class:`LuenbergerEstimator` — a Luenberger observer on each loop's model augmented
+  with a constant state disturbance (3.26–3.30) in the directions of the chosen channels
+  (all of a SISO loop's states; a channel's position and velocity in the cascade loops),
+  run at the loop's rate: ``d = cd + E·d̂``.
 
 Every estimator also reports ``accel`` (6,), its estimate of the six plant disturbance
-accelerations ``[ax, ay, az, αx, αy, αz]`` (NaN where not estimated), for logs and figures.
+accelerations ``[ax, ay, az, αx, αy, αz]`` (NaN where not estimated), for logs and figures,
+and counts in ``skipped`` the updates it skipped because a measurement was not finite
+(it then keeps its last estimate).
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ import numpy as np
 import scipy.linalg
 
 from quadmpc.control.loops import MPCLoop, Schedule
-from quadmpc.dynamics import DISTURBANCE_NAMES, INPUT_NAMES, ROTOR_NAMES, STATE_NAMES, Quadrotor
+from quadmpc.dynamics import DISTURBANCE_NAMES, STATE_NAMES, Quadrotor
 from quadmpc.estimation import (
     DiscreteESO,
     DiscreteLuenberger,
@@ -32,35 +35,41 @@ from quadmpc.estimation import (
 from quadmpc.linearize import subsystem
 from quadmpc.scenario import EstimatorConfig
 
-# channel → (measured state, disturbance acceleration it estimates)
+# channel → (measured state, disturbance acceleration it estimates, states it disturbs)
 _CHANNELS = {
-    "x": ("x", "ax"),
-    "y": ("y", "ay"),
-    "z": ("z", "az"),
-    "phi": ("phi", "alpha_x"),
-    "theta": ("theta", "alpha_y"),
-    "psi": ("psi", "alpha_z"),
+    "x": ("x", "ax", ("x", "vx")),
+    "y": ("y", "ay", ("y", "vy")),
+    "z": ("z", "az", ("z", "vz")),
+    "phi": ("phi", "alpha_x", ("phi", "p")),
+    "theta": ("theta", "alpha_y", ("theta", "q")),
+    "psi": ("psi", "alpha_z", ("psi", "r")),
 }
+_BODY_INPUT = {"z": 0, "phi": 1, "theta": 2, "psi": 3}
+_RATES = ("vx", "vy", "vz", "p", "q", "r")
 
 
 def channel_input(channel: str, x: np.ndarray, U: np.ndarray) -> float:
     """The input of a channel's model as applied to the plant.
 
     Body inputs for z, φ, θ, ψ; for x and y the tilt that drives them at the current
-    heading (ẍ ≈ g·(θ cψ + φ sψ), ÿ ≈ −g·(φ cψ − θ sψ)).
+    heading (ẍ ≈ g·(θ cψ + φ sψ), ÿ ≈ −g·(φ cψ − θ sψ)), the inverse of
+    :func:`quadmpc.control.architectures.yaw_rotate`.
     """
     if channel == "x":
         return x[7] * np.cos(x[8]) + x[6] * np.sin(x[8])
     if channel == "y":
         return x[6] * np.cos(x[8]) - x[7] * np.sin(x[8])
-    return U[("z", "phi", "theta", "psi").index(channel)]
+    return U[_BODY_INPUT[channel]]
 
 
 class NoEstimator:
     """No disturbance estimation: the loops see their model's affine term only."""
 
-    accel = np.full(6, np.nan)
     periods: tuple[float, ...] = ()
+
+    def __init__(self) -> None:
+        self.accel = np.full(6, np.nan)
+        self.skipped = 0
 
     def reset(self, t0: float, x: np.ndarray, U: np.ndarray) -> None:
         """Nothing to reset."""
@@ -77,8 +86,8 @@ class ESOEstimator:
     """A bank of discrete ESOs, one per channel (thesis 4.35–4.39).
 
     The channels' second-order ESOs (:class:`~quadmpc.estimation.DiscreteESO`, gains
-    from 4.34) are run as one block-diagonal observer, so a tick costs one small update
-    whatever the number of channels.
+    from 4.34, b0 from the channel's linear model: 1/m, 1/Ix, 1/Iy, 1/Iz, ±g) run as one
+    block-diagonal observer, so a tick costs one small update whatever the channel count.
     """
 
     def __init__(self, quad: Quadrotor, cfg: EstimatorConfig) -> None:
@@ -101,6 +110,7 @@ class ESOEstimator:
         self._known = np.array(known)
         self._f_index = 3 * np.arange(len(self.channels)) + 2
         self.accel = np.full(6, np.nan)
+        self.skipped = 0
 
     def reset(self, t0: float, x: np.ndarray, U: np.ndarray) -> None:
         """Start every observer at the measured value, at rest, with the known acceleration."""
@@ -111,13 +121,18 @@ class ESOEstimator:
         self._bank.reset(x_hat)
         self.accel = np.full(6, np.nan)
         self.accel[self._acc] = 0.0
+        self.skipped = 0
 
     def update(self, t: float, x: np.ndarray, U: np.ndarray) -> None:
         """Run the ESOs if their tick is due, with the input applied since the last tick."""
         if not self.schedule.due(t):
             return
+        y = x[self._meas]
         u = [channel_input(c, x, U) for c in self.channels]
-        est = self._bank.update(x[self._meas], u)
+        if not (np.isfinite(y).all() and np.isfinite(u).all()):
+            self.skipped += 1
+            return
+        est = self._bank.update(y, u)
         self.accel[self._acc] = est[self._f_index] - self._known
 
     def loop_disturbance(self, loop: MPCLoop, x: np.ndarray, u_prev: np.ndarray) -> np.ndarray:
@@ -126,69 +141,79 @@ class ESOEstimator:
         return loop.model.cd + loop.model.Ed @ a
 
 
+class _LoopObserver:
+    """One loop's disturbance observer and the constant maps around it."""
+
+    def __init__(self, loop: MPCLoop, channels: tuple[str, ...], pole: float) -> None:
+        model = loop.model
+        n = len(model.states)
+        rows = sorted(
+            {model.states.index(s) for c in channels for s in _CHANNELS[c][2] if s in model.states}
+        )
+        self.E = np.eye(n)[:, rows]
+        # The known affine term enters as an input column with a constant input of 1.
+        B_aug = np.hstack([model.Bd, model.cd[:, None]])
+        poles = np.linspace(pole, 0.5 * pole, n + len(rows))
+        self.observer = DisturbanceObserver(
+            model.Ad, B_aug, np.eye(n), self.E, poles=poles, form="prediction"
+        )
+        self.index = loop.state_index
+        self.cd = model.cd
+        # Acceleration channel of each estimated velocity-like state: a = d / Ed[row, ch].
+        self.accel_map = [
+            (k, col[0], model.Ed[r, col[0]])
+            for k, r in enumerate(rows)
+            if model.states[r] in _RATES and (col := np.flatnonzero(model.Ed[r])).size == 1
+        ]
+
+
 class LuenbergerEstimator:
     """Per-loop Luenberger observers on the disturbance-augmented models (3.26–3.30)."""
 
-    def __init__(self, quad: Quadrotor, cfg: EstimatorConfig, loops: dict[str, MPCLoop]) -> None:
-        self.periods: tuple[float, ...] = ()
-        self._obs: dict[str, DisturbanceObserver] = {}
-        self._chosen = [name for name in loops if _loop_channels(name) & set(cfg.channels)]
-        self.pole = cfg.luenberger.pole
-        for name in self._chosen:
-            model = loops[name].model
-            n = len(model.states)
-            poles = np.linspace(self.pole, 0.5 * self.pole, 2 * n)
-            self._obs[name] = DisturbanceObserver(
-                model.Ad, model.Bd, np.eye(n), np.eye(n), poles=poles, form="prediction"
-            )
-        self._loops = loops
+    periods: tuple[float, ...] = ()
+
+    def __init__(self, cfg: EstimatorConfig, loops: dict[str, MPCLoop]) -> None:
+        self._obs: dict[str, _LoopObserver] = {}
+        for name, loop in loops.items():
+            chosen = tuple(c for c in cfg.channels if c in _loop_channels(name))
+            if chosen:
+                self._obs[name] = _LoopObserver(loop, chosen, cfg.luenberger.pole)
         self.accel = np.full(6, np.nan)
+        self.skipped = 0
 
     def reset(self, t0: float, x: np.ndarray, U: np.ndarray) -> None:
-        """Start every observer at the measured state with ``d̂`` = the known affine term."""
-        for name, obs in self._obs.items():
-            loop = self._loops[name]
-            obs.reset(np.concatenate([x[loop.state_index], loop.model.cd]))
-        self.accel = np.full(6, np.nan)
+        """Start every observer at the measured state with ``d̂ = 0`` beyond the known term."""
+        for lo in self._obs.values():
+            lo.observer.reset(np.concatenate([x[lo.index], np.zeros(lo.E.shape[1])]))
+            for _, ch, _ in lo.accel_map:
+                self.accel[ch] = 0.0
+        self.skipped = 0
 
     def update(self, t: float, x: np.ndarray, U: np.ndarray) -> None:
         """Observers run inside their loop's tick (:meth:`loop_disturbance`)."""
 
     def loop_disturbance(self, loop: MPCLoop, x: np.ndarray, u_prev: np.ndarray) -> np.ndarray:
-        """Update the loop's observer with its measurement and previous input; return d̂."""
-        obs = self._obs.get(loop.name)
-        if obs is None:
+        """Update the loop's observer with its measurement and previous input; ``cd + E·d̂``."""
+        lo = self._obs.get(loop.name)
+        if lo is None:
             return loop.model.cd
-        obs.update(x[loop.state_index], u_prev)
-        d_hat = obs.disturbance
-        model = loop.model
-        excess = d_hat - model.cd
-        for row, state in enumerate(model.states):
-            col = np.flatnonzero(np.abs(model.Ed[row]) > 0)
-            if state in ("vx", "vy", "vz", "p", "q", "r") and col.size == 1:
-                self.accel[col[0]] = excess[row] / model.Ed[row, col[0]]
-        return d_hat
+        y = x[lo.index]
+        if np.isfinite(y).all() and np.isfinite(u_prev).all():
+            lo.observer.update(y, np.append(u_prev, 1.0))
+        else:
+            self.skipped += 1
+        d_hat = lo.observer.disturbance
+        for k, ch, gain in lo.accel_map:
+            self.accel[ch] = d_hat[k] / gain
+        return lo.cd + lo.E @ d_hat
 
 
-def _loop_channels(loop_name: str) -> set[str]:
+def _loop_channels(loop_name: str) -> tuple[str, ...]:
     if loop_name == "outer":
-        return {"x", "y"}
+        return ("x", "y")
     if loop_name == "inner":
-        return {"z", "phi", "theta", "psi"}
-    return {loop_name}
-
-
-def applied_loop_input(loop: MPCLoop, U: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """The input a loop's model saw over its last period: applied rotor/body inputs,
-    or the loop's own last command for virtual inputs (tilts, climb rate)."""
-    last = loop.solution.u0 if loop.solution is not None else loop.model.u_trim
-    out = np.array(last, dtype=float)
-    for j, name in enumerate(loop.model.inputs):
-        if name in INPUT_NAMES:
-            out[j] = U[INPUT_NAMES.index(name)]
-        elif name in ROTOR_NAMES:
-            out[j] = w[ROTOR_NAMES.index(name)]
-    return out
+        return ("z", "phi", "theta", "psi")
+    return (loop_name,)
 
 
 def make_estimator(
@@ -198,5 +223,5 @@ def make_estimator(
     if cfg.kind == "eso":
         return ESOEstimator(quad, cfg)
     if cfg.kind == "luenberger":
-        return LuenbergerEstimator(quad, cfg, loops)
+        return LuenbergerEstimator(cfg, loops)
     return NoEstimator()

@@ -9,6 +9,7 @@ the config. Inputs whose bounds the config leaves out get the vehicle's physical
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -36,7 +37,11 @@ def input_limits(quad: Quadrotor) -> dict[str, tuple[float, float]]:
 
 
 class Schedule:
-    """Ticks at exactly ``t0 + k·period`` (integer counter, no drift)."""
+    """Ticks at exactly ``t0 + k·period`` (integer counter from the time, no drift).
+
+    Called at least once per period it ticks at every ``k``; called less often it ticks
+    at the latest due ``k`` and counts the ticks it had to skip in :attr:`skipped`.
+    """
 
     def __init__(self, period: float) -> None:
         self.period = period
@@ -46,18 +51,18 @@ class Schedule:
         """Restart the counter at ``t0``."""
         self.t0 = t0
         self.count = 0
+        self.skipped = 0
+        self.last_tick = t0
 
     def due(self, t: float) -> bool:
-        """True (and the tick is consumed) when the next tick time has been reached."""
-        if t + _TICK_EPS * max(1.0, abs(t)) >= self.t0 + self.count * self.period:
-            self.count += 1
-            return True
-        return False
-
-    @property
-    def last_tick(self) -> float:
-        """Time of the latest tick."""
-        return self.t0 + (self.count - 1) * self.period
+        """True (and the tick is consumed) when a tick time not yet served has been reached."""
+        k = math.floor((t - self.t0) / self.period + _TICK_EPS * max(1.0, abs(t)))
+        if k < self.count:
+            return False
+        self.skipped += k - self.count
+        self.count = k + 1
+        self.last_tick = self.t0 + k * self.period
+        return True
 
 
 @dataclass
@@ -141,8 +146,6 @@ class MPCLoop:
         for key, (lo, hi) in cfg.rate_bounds.items():
             j = inputs.index(key)
             du_lo[j], du_hi[j] = lo, hi
-        self.u_min, self.u_max = u_lo, u_hi
-        self.x_min, self.x_max = x_lo, x_hi
         Q = np.diag(np.broadcast_to(np.asarray(cfg.Q, dtype=float), (len(outputs),)))
         R = np.diag(np.broadcast_to(np.asarray(cfg.R, dtype=float), (len(inputs),)))
         self.mpc = LinearMPC(
@@ -162,6 +165,16 @@ class MPCLoop:
             soft=cfg.soft,
             on_nonfinite="fallback",
         )
+        # Where each input's applied value comes from: ("U"|"w", index), or None for a
+        # virtual input (a state commanded to an inner loop: its own last command).
+        self._applied = [
+            ("U", INPUT_NAMES.index(u))
+            if u in INPUT_NAMES
+            else ("w", ROTOR_NAMES.index(u))
+            if u in ROTOR_NAMES
+            else None
+            for u in inputs
+        ]
         self.schedule = Schedule(cfg.Ts)
         self.preview_offsets = cfg.Ts * np.arange(1, cfg.N + 1)
         self.log = LoopLog()
@@ -175,11 +188,23 @@ class MPCLoop:
         self.solution = None
 
     def solve(self, t: float, x: np.ndarray, ref: np.ndarray, d: np.ndarray) -> MPCSolution:
-        """Solve at plant state ``x`` for the reference preview ``ref`` (N, p), log it."""
+        """Solve at plant state ``x`` for the reference preview ``ref`` (N, p), log it.
+
+        The log keeps ``ref[0]``, the reference for ``t + Ts`` (the first predicted output).
+        """
         sol = self.mpc.solve(x[self.state_index], ref, d)
         self.solution = sol
         self.log.record(t, ref[0], sol)
         return sol
+
+    def applied_input(self, U: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """The input the loop's model saw over its last period: applied rotor/body inputs,
+        or the loop's own last command for virtual inputs (tilts, climb rate)."""
+        last = self.solution.u0 if self.solution is not None else self.model.u_trim
+        src = {"U": U, "w": w}
+        return np.array(
+            [last[j] if a is None else src[a[0]][a[1]] for j, a in enumerate(self._applied)]
+        )
 
     def plan_at(self, times: np.ndarray) -> np.ndarray:
         """The latest plan's inputs held (ZOH) at the given times, shape (len(times), m)."""
