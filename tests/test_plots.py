@@ -58,7 +58,9 @@ def test_positions_draw_the_run_and_its_reference(runs):
 def test_attitude_commands_come_from_the_loops(runs):
     res = runs["eso"]
     cmd = attitude_commands(res)
-    np.testing.assert_array_equal(cmd["theta"][0], res.loops["theta"]["t"])
+    # A logged reference is the target of the first predicted step, t + Ts.
+    Ts = res.scenario.controller.loops["theta"].Ts
+    np.testing.assert_array_equal(cmd["theta"][0], res.loops["theta"]["t"] + Ts)
     np.testing.assert_array_equal(cmd["theta"][1], res.loops["theta"]["ref"][:, 0])
     assert set(cmd) == {"phi", "theta", "psi"}
 
