@@ -53,7 +53,7 @@ def main() -> None:
         f"simulate, median of {len(runs)}: wall {med['wall']:.3f} s, "
         f"real-time factor {sc.duration / med['wall']:.0f}x"
     )
-    for part in ("plant", "controller", "logging"):
+    for part in ("setup", "plant", "controller", "logging"):
         print(f"  {part:<10} {med[part]:.3f} s ({100 * med[part] / med['wall']:.0f} %)")
     print(
         f"naive loop (Quadrotor.step per plant step), median of {len(naive)}: "

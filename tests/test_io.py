@@ -78,7 +78,7 @@ def test_metrics_json_is_strict_and_says_why(result, tmp_path):
     record = json.loads((tmp_path / METRICS_FILE).read_text(), parse_constant=reject)
     assert record["termination"] == "completed" and record["message"] == "completed"
     assert record["metrics"]["rmse_x"] == pytest.approx(result.metrics["rmse_x"])
-    assert set(record["timing"]) == {"wall", "plant", "controller", "logging"}
+    assert set(record["timing"]) == set(result.timing) >= {"wall", "plant", "controller"}
     write_json(tmp_path, "x.json", {"a": math.inf, "b": [np.float64(-math.inf), np.int64(3)]})
     assert json.loads((tmp_path / "x.json").read_text()) == {"a": "inf", "b": ["-inf", 3]}
 

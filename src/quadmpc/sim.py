@@ -13,6 +13,7 @@ controller raises, stops with a :class:`Termination` reason and keeps its partia
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -68,7 +69,9 @@ class SimResult:
     termination : Termination
     message : str
     timing : dict
-        Wall-clock seconds: ``wall``, ``plant``, ``controller``, ``logging``.
+        Wall-clock seconds: ``wall`` (all of :func:`simulate`), ``setup`` (building the
+        controller, sampling the disturbances), ``plant``, ``controller``, ``logging``
+        (the rest: the per-tick bookkeeping and the final reference sample).
     """
 
     scenario: QuadrotorScenario
@@ -179,6 +182,7 @@ def simulate(
     sat = np.zeros((n, 4), dtype=bool)
     d_est = np.empty((n, 6))
     ctrl.reset(x0, 0.0)
+    setup = time.perf_counter() - wall0
 
     termination, message = Termination.COMPLETED, ""
     t_plant = t_ctrl = 0.0
@@ -211,7 +215,7 @@ def simulate(
             message = f"non-finite plant state at t = {(last + 1) * dt:.3f} s"
             break
         xe = x[last]
-        if np.linalg.norm(xe[0:3]) > max_dist or max(abs(xe[6]), abs(xe[7])) > max_tilt:
+        if math.hypot(xe[0], xe[1], xe[2]) > max_dist or max(abs(xe[6]), abs(xe[7])) > max_tilt:
             termination = Termination.DIVERGED
             message = (
                 f"diverged at t = {last * dt:.3f} s: position {np.round(xe[0:3], 2).tolist()} m, "
@@ -250,6 +254,7 @@ def simulate(
             "wall": wall,
             "plant": t_plant,
             "controller": t_ctrl,
-            "logging": max(0.0, wall - t_plant - t_ctrl),
+            "setup": setup,
+            "logging": max(0.0, wall - setup - t_plant - t_ctrl),
         },
     )

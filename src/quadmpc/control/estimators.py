@@ -21,6 +21,8 @@ and counts in ``skipped`` the updates it skipped because a measurement was not f
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import scipy.linalg
 
@@ -110,6 +112,7 @@ class ESOEstimator:
         self._known = np.array(known)
         self._f_index = 3 * np.arange(len(self.channels)) + 2
         self.accel = np.full(6, np.nan)
+        self._accel0 = np.zeros(6)
         self.skipped = 0
 
     def reset(self, t0: float, x: np.ndarray, U: np.ndarray) -> None:
@@ -121,6 +124,7 @@ class ESOEstimator:
         self._bank.reset(x_hat)
         self.accel = np.full(6, np.nan)
         self.accel[self._acc] = 0.0
+        self._accel0 = np.zeros(6)  # the estimates with zeros where not estimated
         self.skipped = 0
 
     def update(self, t: float, x: np.ndarray, U: np.ndarray) -> None:
@@ -128,17 +132,17 @@ class ESOEstimator:
         if not self.schedule.due(t):
             return
         y = x[self._meas]
-        u = [channel_input(c, x, U) for c in self.channels]
-        if not (np.isfinite(y).all() and np.isfinite(u).all()):
+        u = np.array([channel_input(c, x, U) for c in self.channels])
+        if not math.isfinite(y.sum() + u.sum()):
             self.skipped += 1
             return
-        est = self._bank.update(y, u)
+        est = self._bank.update_unchecked(y, u)
         self.accel[self._acc] = est[self._f_index] - self._known
+        self._accel0[self._acc] = self.accel[self._acc]
 
     def loop_disturbance(self, loop: MPCLoop, x: np.ndarray, u_prev: np.ndarray) -> np.ndarray:
         """``cd + Ed·â`` with the latest acceleration estimates (zero where not estimated)."""
-        a = np.nan_to_num(self.accel, nan=0.0)
-        return loop.model.cd + loop.model.Ed @ a
+        return loop.model.cd + loop.model.Ed @ self._accel0
 
 
 class _LoopObserver:

@@ -201,9 +201,11 @@ class MPCLoop:
         """The input the loop's model saw over its last period: applied rotor/body inputs,
         or the loop's own last command for virtual inputs (tilts, climb rate)."""
         last = self.solution.u0 if self.solution is not None else self.model.u_trim
-        src = {"U": U, "w": w}
         return np.array(
-            [last[j] if a is None else src[a[0]][a[1]] for j, a in enumerate(self._applied)]
+            [
+                last[j] if a is None else (U if a[0] == "U" else w)[a[1]]
+                for j, a in enumerate(self._applied)
+            ]
         )
 
     def plan_at(self, times: np.ndarray) -> np.ndarray:

@@ -205,8 +205,13 @@ class DiscreteLuenberger:
         NonFiniteError, ShapeError
             If ``y`` or ``u_prev`` contains NaN/inf or has the wrong length.
         """
-        y = vector(y, "y", self._C.shape[0])
-        u_prev = vector(u_prev, "u_prev", self._B.shape[1])
+        return self.update_unchecked(
+            vector(y, "y", self._C.shape[0]), vector(u_prev, "u_prev", self._B.shape[1])
+        )
+
+    def update_unchecked(self, y: np.ndarray, u_prev: np.ndarray) -> np.ndarray:
+        """:meth:`update` without validation, for a hot loop that passes finite float
+        arrays of the right lengths (``y`` (p,), ``u_prev`` (m,))."""
         if self._innovation is not None:
             prior = self._A @ self._x + self._B @ u_prev
             if self._form == "prediction":
