@@ -189,3 +189,41 @@ def test_bad_step_and_params_type():
         THESIS.step(np.zeros(12), np.zeros(4), 0.0)
     with pytest.raises(ParameterError, match="QuadParams"):
         Quadrotor({"mass": 1.0})  # type: ignore[arg-type]
+
+
+U_LIMITS = st.tuples(
+    st.floats(0, 120), st.floats(-8, 8), st.floats(-8, 8), st.floats(-30, 30)
+).map(np.array)
+
+
+@settings(max_examples=200, deadline=None)
+@given(U=U_LIMITS)
+def test_prioritized_mixing_stays_in_limits_and_gives_up_yaw_first(U):
+    w, sat = THESIS.mix_prioritized(U)
+    assert np.all(w >= 0.0) and np.all(w <= 1.0)
+    exact = THESIS.mix(U)
+    if np.all((exact >= 0) & (exact <= 1)):
+        np.testing.assert_array_equal(w, exact)
+        assert not sat.any()
+        return
+    got = THESIS.unmix(w)
+    no_yaw = THESIS.mix([U[0], U[1], U[2], 0.0])
+    if np.all((no_yaw >= 0) & (no_yaw <= 1)):
+        # Thrust, roll and pitch kept exactly; yaw scaled down, same sign.
+        np.testing.assert_allclose(got[:3], U[:3], atol=1e-9)
+        assert 0 <= got[3] / U[3] <= 1 + 1e-12
+        # ... and by the least amount: a slightly larger yaw share would not fit.
+        bigger = THESIS.mix([*U[:3], got[3] + 1e-6 * np.sign(U[3])])
+        assert np.any((bigger < 0) | (bigger > 1))
+
+
+def test_prioritized_mixing_example():
+    # Hover thrust, a roll torque, and a yaw torque that needs rotor 1 above full command.
+    U = np.array([78.4, 3.0, 0.0, 20.0])
+    assert THESIS.mix(U)[0] > 1.0
+    w, sat = THESIS.mix_prioritized(U)
+    F, tx, ty, tz = THESIS.unmix(w)
+    assert (F, tx, ty) == pytest.approx((78.4, 3.0, 0.0))
+    # Rotor 1 ends exactly at its limit: 0.7 + α·20/(4·km) = 1.
+    assert tz == pytest.approx(20.0 * 0.3 / (20.0 / (4 * 11.0)))
+    assert w[0] == pytest.approx(1.0) and sat[0]

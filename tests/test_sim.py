@@ -252,3 +252,14 @@ def test_without_preview_the_loops_hold_the_current_reference():
     # Before the step at t = 1 s a held reference leaves the vehicle at rest; preview does not.
     assert np.max(np.abs(held.x[:, 0:3])) < 1e-9
     assert np.max(np.abs(with_preview.x[:, 0])) > 1e-3
+
+
+def test_priority_mixer_runs_within_limits():
+    sc = quadmpc.load_scenario(
+        "thesis-fig-4.13",
+        {"duration": 10.0, "controller.mixer": "priority", "controller.estimator.channels": ALL_AXES},
+    )
+    r = quadmpc.simulate(sc)
+    assert r.termination is Termination.COMPLETED
+    assert np.all((r.w >= 0) & (r.w <= 1))
+    np.testing.assert_allclose(r.U, r.w @ Quadrotor(r.params).M.T, atol=1e-12)

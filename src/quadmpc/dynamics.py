@@ -149,6 +149,19 @@ def _advance(x0, U, d_steps, pv, dt, states_out):  # pragma: no cover - compiled
     return d_steps.shape[0]
 
 
+def _largest_fraction(base: np.ndarray, part: np.ndarray, lo: float, hi: float) -> float | None:
+    """Largest ``s ∈ [0, 1]`` with ``lo <= base + s·part <= hi``; None if not even s = 0."""
+    if np.any(base < lo) or np.any(base > hi):
+        return None
+    s = 1.0
+    for b, p in zip(base, part, strict=True):
+        if p > 0 and b + p > hi:
+            s = min(s, (hi - b) / p)
+        elif p < 0 and b + p < lo:
+            s = min(s, (lo - b) / p)
+    return max(0.0, s)
+
+
 class Quadrotor:
     """The nonlinear quadrotor plant for a given :class:`~quadmpc.params.QuadParams`.
 
@@ -204,6 +217,39 @@ class Quadrotor:
     def mix_saturated(self, U: object) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`mix` followed by :meth:`saturate`."""
         return self.saturate(self.mix(U))
+
+    def mix_prioritized(self, U: object) -> tuple[np.ndarray, np.ndarray]:
+        """Rotor commands for ``U`` that give up yaw first, then roll/pitch, when saturating.
+
+        If ``M⁻¹U`` is within the rotor limits it is returned unchanged. Otherwise the yaw
+        torque is scaled by the largest ``α ∈ [0, 1]`` that fits; if even ``α = 0`` does not
+        fit, the roll and pitch torques are scaled together by the largest ``β ∈ [0, 1]``;
+        what still does not fit (thrust beyond the rotors' range) is clipped. Thrust and
+        attitude control, which hold the vehicle up and level, thus keep priority over
+        heading; the commands are always within ``[w_min, w_max]``.
+
+        Returns
+        -------
+        w : numpy.ndarray, shape (4,)
+        saturated : numpy.ndarray of bool, shape (4,)
+            Rotors whose command differs from the exact ``M⁻¹U``.
+        """
+        U = as_array(U, "U", (NU,))
+        exact = self.M_inv @ U
+        lo, hi = self.params.w_min, self.params.w_max
+        if np.all(exact >= lo) and np.all(exact <= hi):
+            return exact, np.zeros(NU, dtype=bool)
+        yaw = self.M_inv[:, 3] * U[3]
+        base = exact - yaw
+        alpha = _largest_fraction(base, yaw, lo, hi)
+        if alpha is None:
+            tilt = self.M_inv[:, 1:3] @ U[1:3]
+            beta = _largest_fraction(base - tilt, tilt, lo, hi)
+            w = base - tilt + (0.0 if beta is None else beta) * tilt
+        else:
+            w = base + alpha * yaw
+        w_sat = np.clip(w, lo, hi)
+        return w_sat, np.abs(w_sat - exact) > 1e-12 * max(1.0, hi)
 
     # -- model ----------------------------------------------------------------------------
     def _d(self, d: object | None) -> np.ndarray:

@@ -252,6 +252,10 @@ class ControllerConfig(_Model):
     """Rotate the outer loops' tilt commands by the current yaw (exact at any heading)."""
     preview: bool = True
     """Give the loops the trajectory over their horizon; false holds r(t) over it."""
+    mixer: Literal["clip", "priority"] = "clip"
+    """How body inputs beyond the rotors' range are mixed (SISO scheme): ``clip`` clips
+    each rotor (the thesis' saturation); ``priority`` gives up yaw torque first, then
+    roll/pitch torque (:meth:`~quadmpc.dynamics.Quadrotor.mix_prioritized`)."""
 
     @model_validator(mode="before")
     @classmethod

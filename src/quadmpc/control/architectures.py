@@ -182,7 +182,11 @@ class SISOController(QuadController):
                 r = s.yaw[:, None] if loop.name == "psi" else s.pos[:, 2, None]
             sol = loop.solve(t, x, r, self._loop_d(loop, x))
             U[INPUT_NAMES.index(loop.model.inputs[0])] = sol.u0[0]
-        self._hold(self.quad.mix(U), t)
+        if self.cfg.mixer == "priority":
+            w, sat = self.quad.mix_prioritized(U)
+            self.command = Command(t, self.quad.M @ w, w, sat)
+        else:
+            self._hold(self.quad.mix(U), t)
 
 
     def _tilt_preview(self, times: np.ndarray, psi: float) -> tuple[np.ndarray, np.ndarray]:
