@@ -257,7 +257,11 @@ def test_without_preview_the_loops_hold_the_current_reference():
 def test_priority_mixer_runs_within_limits():
     sc = quadmpc.load_scenario(
         "thesis-fig-4.13",
-        {"duration": 10.0, "controller.mixer": "priority", "controller.estimator.channels": ALL_AXES},
+        {
+            "duration": 10.0,
+            "controller.mixer": "priority",
+            "controller.estimator.channels": ALL_AXES,
+        },
     )
     r = quadmpc.simulate(sc)
     assert r.termination is Termination.COMPLETED
