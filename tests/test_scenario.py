@@ -136,3 +136,10 @@ def test_virtual_inputs_must_stay_bounded():
 def test_input_bounds_checked_against_vehicle(override, fragment):
     with pytest.raises(ConfigError, match=re.escape(fragment)):
         load_scenario("thesis-fig-4.13", override)
+
+
+def test_plant_mismatch_validated():
+    with pytest.raises(ConfigError, match=r"QuadParams\.mass"):
+        load_scenario("thesis-fig-3.9", {"plant.mismatch": {"mass": 0}})
+    with pytest.raises(ConfigError, match="unknown field"):
+        load_scenario("thesis-fig-3.9", {"plant.mismatch": {"weight": 9}})

@@ -267,3 +267,18 @@ def test_priority_mixer_runs_within_limits():
     assert r.termination is Termination.COMPLETED
     assert np.all((r.w >= 0) & (r.w <= 1))
     np.testing.assert_allclose(r.U, r.w @ Quadrotor(r.params).M.T, atol=1e-12)
+
+
+@pytest.mark.parametrize(("estimator", "offset_free"), [("none", False), ("eso", True)])
+def test_model_mismatch_in_the_plant_only(estimator, offset_free):
+    over = {
+        "duration": 15.0,
+        "plant.mismatch": {"mass": 8.8},  # 10 % heavier than the controllers' model
+        "controller.estimator.kind": estimator,
+    }
+    sc = quadmpc.load_scenario("thesis-fig-3.9", over)
+    assert sc.plant_params().mass == 8.8 and sc.vehicle.params().mass == 8.0
+    r = quadmpc.simulate(sc)
+    assert r.params.mass == 8.8
+    z_err = abs(r.x[-1, 2] - 1.0)
+    assert (z_err < 1e-3) if offset_free else (z_err > 0.02), z_err

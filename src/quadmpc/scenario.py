@@ -66,6 +66,14 @@ class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
+def _with_fields(params: QuadParams, changes: Mapping[str, Any]) -> QuadParams:
+    """``params`` with some fields changed (lists accepted for ``drag``), validated."""
+    over = dict(changes)
+    if isinstance(over.get("drag"), list):
+        over["drag"] = tuple(over["drag"])
+    return params.replace(**over)
+
+
 class VehicleConfig(_Model):
     """Vehicle preset and field overrides (see :class:`~quadmpc.params.QuadParams`)."""
 
@@ -79,17 +87,17 @@ class VehicleConfig(_Model):
 
     def params(self) -> QuadParams:
         """The validated vehicle parameters."""
-        over = dict(self.overrides)
-        if "drag" in over:
-            over["drag"] = tuple(over["drag"])
-        return QuadParams.preset(self.preset).replace(**over)
+        return _with_fields(QuadParams.preset(self.preset), self.overrides)
 
 
 class PlantConfig(_Model):
-    """Plant integration and the termination limits of a run."""
+    """Plant integration, model mismatch and the termination limits of a run."""
 
     dt: PosFloat = 0.001
     """RK4 step of the plant (s)."""
+    mismatch: dict[str, Any] = Field(default_factory=dict)
+    """Vehicle fields that differ in the simulated plant only (e.g. ``{mass: 8.8}``): the
+    controllers keep the nominal ``vehicle`` model."""
     max_distance: PosFloat = 1000.0
     """A run stops as diverged when the vehicle is farther than this from the origin (m)."""
     max_tilt: Quantity = Field(default=math.radians(85.0), gt=0)
@@ -349,10 +357,15 @@ class QuadrotorScenario(_Model):
 
     @model_validator(mode="after")
     def _check_parts(self) -> QuadrotorScenario:
+        self.plant_params()
         self.make_reference()
         self.make_disturbances()
         self._check_input_bounds()
         return self
+
+    def plant_params(self) -> QuadParams:
+        """The simulated vehicle: the nominal one with ``plant.mismatch`` applied."""
+        return _with_fields(self.vehicle.params(), self.plant.mismatch)
 
     def _check_input_bounds(self) -> None:
         """Input bounds must leave room inside the vehicle's physical limits."""

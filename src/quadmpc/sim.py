@@ -91,8 +91,8 @@ class SimResult:
 
     @property
     def params(self) -> QuadParams:
-        """The vehicle parameters of the run."""
-        return self.scenario.vehicle.params()
+        """The parameters of the simulated vehicle (with any ``plant.mismatch``)."""
+        return self.scenario.plant_params()
 
     @cached_property
     def metrics(self) -> dict[str, Any]:
@@ -158,7 +158,7 @@ def simulate(
             "(LADRC experiments run with quadmpc.adrc_examples)"
         )
     wall0 = time.perf_counter()
-    quad = Quadrotor(scenario.vehicle.params())
+    quad = Quadrotor(scenario.plant_params())
     ctrl = build_controller(scenario)
     ref = scenario.make_reference()
     dt = scenario.plant.dt
