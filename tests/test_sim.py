@@ -282,3 +282,52 @@ def test_model_mismatch_in_the_plant_only(estimator, offset_free):
     assert r.params.mass == 8.8
     z_err = abs(r.x[-1, 2] - 1.0)
     assert (z_err < 1e-3) if offset_free else (z_err > 0.02), z_err
+
+
+def _hover_with_fault(efficiency, estimator, mixer="clip"):
+    over = {
+        "reference": {"kind": "step", "start": [0, 0, 1], "target": [0, 0, 1], "time": 1.0},
+        "duration": 30.0,
+        "disturbances": [],
+        "faults": [{"rotor": 1, "efficiency": efficiency, "t0": 5.0}],
+        "controller.mixer": mixer,
+        "controller.estimator.kind": estimator,
+        "controller.estimator.channels": ALL_AXES,
+    }
+    return quadmpc.simulate(quadmpc.load_scenario("thesis-fig-3.9", over))
+
+
+def test_motor_fault_reaches_the_plant_only():
+    r = _hover_with_fault(0.85, "none")
+    M = Quadrotor(r.params).M
+    after = r.t >= 5.0
+    eff = np.array([0.85, 1, 1, 1])
+    np.testing.assert_allclose(r.U[after], (r.w[after] * eff) @ M.T, atol=1e-12)
+    np.testing.assert_allclose(r.U[~after], r.w[~after] @ M.T, atol=1e-12)
+    assert np.max(np.abs(r.x[-1, 0:3] - [0, 0, 1])) > 0.01  # an unestimated fault leaves an offset
+
+
+def test_partial_motor_fault_rejected_by_the_eso():
+    r = _hover_with_fault(0.85, "eso")
+    assert r.termination is Termination.COMPLETED
+    assert np.max(np.abs(r.x[-1, 0:3] - [0, 0, 1])) < 1e-3
+
+
+def test_severe_motor_fault_priority_mixer_gives_up_yaw_keeps_position():
+    r = _hover_with_fault(0.7, "eso", mixer="priority")
+    assert r.termination is Termination.COMPLETED
+    assert np.max(np.abs(r.x[-1, 0:3] - [0, 0, 1])) < 0.01
+    assert abs(np.degrees(r.x[-1, 8])) > 30  # heading was sacrificed
+
+
+@pytest.mark.parametrize(
+    ("fault", "fragment"),
+    [
+        ({"rotor": 5, "efficiency": 0.5}, "faults.0.rotor"),
+        ({"rotor": 1, "efficiency": 1.5}, "faults.0.efficiency"),
+        ({"rotor": 1, "efficiency": 0.5, "t0": 3, "t1": 2}, "must be after"),
+    ],
+)
+def test_bad_faults_rejected(fault, fragment):
+    with pytest.raises(quadmpc.errors.ConfigError, match=fragment):
+        quadmpc.load_scenario("thesis-fig-3.9", {"faults": [fault]})

@@ -329,6 +329,29 @@ class ControllerConfig(_Model):
         return self
 
 
+class MotorFault(_Model):
+    """A rotor that delivers only a fraction of its commanded thrust and torque."""
+
+    rotor: Annotated[int, Field(ge=1, le=4)]
+    """Rotor number (1–4, the layout's numbering)."""
+    efficiency: Annotated[float, Field(ge=0, le=1)]
+    """Fraction of the commanded ``w`` the rotor delivers (0: the rotor is lost)."""
+    t0: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.0
+    """When the fault starts (s); it acts from the first controller call at or after t0."""
+    t1: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = None
+    """When it ends (s); never if omitted."""
+
+    @model_validator(mode="after")
+    def _order(self) -> MotorFault:
+        if self.t1 is not None and self.t1 <= self.t0:
+            raise ValueError(f"t1 = {self.t1} must be after t0 = {self.t0}")
+        return self
+
+    def active(self, t: float) -> bool:
+        """Whether the fault acts at time ``t``."""
+        return t >= self.t0 and (self.t1 is None or t < self.t1)
+
+
 class InitialConfig(_Model):
     """Initial state: at rest at the reference's start point and heading unless given."""
 
@@ -354,6 +377,8 @@ class QuadrotorScenario(_Model):
     disturbances: list[dict[str, Any]] = Field(default_factory=list)
     """Each ``kind`` plus parameters (see :mod:`quadmpc.disturbances`)."""
     initial: InitialConfig = Field(default_factory=InitialConfig)
+    faults: list[MotorFault] = Field(default_factory=list)
+    """Motor faults of the plant (the controllers are not told)."""
 
     @model_validator(mode="after")
     def _check_parts(self) -> QuadrotorScenario:

@@ -28,7 +28,7 @@ from quadmpc.control import QuadController, build_controller
 from quadmpc.dynamics import DISTURBANCE_NAMES, INPUT_NAMES, ROTOR_NAMES, STATE_NAMES, Quadrotor
 from quadmpc.errors import ConfigError, ParameterError
 from quadmpc.params import QuadParams
-from quadmpc.scenario import QuadrotorScenario
+from quadmpc.scenario import MotorFault, QuadrotorScenario
 
 
 class Termination(StrEnum):
@@ -52,8 +52,10 @@ class SimResult:
         Plant time grid (s).
     x : numpy.ndarray (n, 12)
         Plant state, order :data:`quadmpc.dynamics.STATE_NAMES`.
-    U, w : numpy.ndarray (n, 4)
-        Body inputs and rotor commands applied from ``t[k]`` on.
+    U : numpy.ndarray (n, 4)
+        Body inputs the plant received from ``t[k]`` on (``M·w``, less any motor fault).
+    w : numpy.ndarray (n, 4)
+        Rotor commands the controller sent from ``t[k]`` on.
     saturated : numpy.ndarray (n, 4) of bool
         Rotors the mixer clipped.
     d_true : numpy.ndarray (n, 6)
@@ -126,6 +128,15 @@ class SimResult:
         return pd.DataFrame(self.columns())
 
 
+def _rotor_efficiency(faults: list[MotorFault], t: float) -> np.ndarray:
+    """Fraction of its command each rotor delivers at time ``t``."""
+    eff = np.ones(4)
+    for f in faults:
+        if f.active(t):
+            eff[f.rotor - 1] *= f.efficiency
+    return eff
+
+
 def _check_timing(scenario: QuadrotorScenario, ctrl: QuadController) -> tuple[int, int]:
     dt = scenario.plant.dt
     try:
@@ -184,6 +195,7 @@ def simulate(
     ctrl.reset(x0, 0.0)
     setup = time.perf_counter() - wall0
 
+    faults = scenario.faults
     termination, message = Termination.COMPLETED, ""
     t_plant = t_ctrl = 0.0
     max_dist, max_tilt = scenario.plant.max_distance, scenario.plant.max_tilt
@@ -200,12 +212,13 @@ def simulate(
         c1 = time.perf_counter()
         steps = min(per_tick, n_steps - k)
         filled = k + steps  # rows [k, filled) carry this command
-        U[k : k + steps] = cmd.U
+        U_plant = cmd.U if not faults else quad.M @ (cmd.w * _rotor_efficiency(faults, k * dt))
+        U[k : k + steps] = U_plant
         w[k : k + steps] = cmd.w
         sat[k : k + steps] = cmd.saturated
         d_est[k : k + steps] = ctrl.estimator.accel
         p0 = time.perf_counter()
-        done = quad.advance(x[k], cmd.U, d_true[k : k + steps], dt, x[k + 1 : k + 1 + steps])
+        done = quad.advance(x[k], U_plant, d_true[k : k + steps], dt, x[k + 1 : k + 1 + steps])
         p1 = time.perf_counter()
         t_ctrl += c1 - c0
         t_plant += p1 - p0
