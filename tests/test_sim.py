@@ -331,3 +331,32 @@ def test_severe_motor_fault_priority_mixer_gives_up_yaw_keeps_position():
 def test_bad_faults_rejected(fault, fragment):
     with pytest.raises(quadmpc.errors.ConfigError, match=fragment):
         quadmpc.load_scenario("thesis-fig-3.9", {"faults": [fault]})
+
+
+def test_lqr_law_is_the_dare_gain():
+    import scipy.linalg
+
+    sc = quadmpc.load_scenario("thesis-fig-3.9", {"controller.loops.theta.law": "lqr"})
+    loop = quadmpc.build_controller(sc).loops["theta"]
+    A, B = loop.model.Ad, loop.model.Bd
+    C = np.array([[1.0, 0.0]])
+    Q, R = 1000.0 * C.T @ C, np.array([[0.01]])
+    P = scipy.linalg.solve_discrete_are(A, B, Q, R)
+    K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+    x = np.zeros(12)
+    x[7], x[10] = 0.01, -0.02  # small: the torque stays inside ±5.6 N·m
+    sol = loop.solve(0.0, x, np.array([[0.0]]), np.zeros(2))
+    np.testing.assert_allclose(sol.u0, -K @ x[[7, 10]], rtol=1e-9)
+    assert loop.horizon == 1
+
+
+def test_lqr_baseline_flies_the_step_with_more_overshoot(preset_runs):
+    loops = ["x", "y", "theta", "phi", "psi", "z"]
+    sc = quadmpc.load_scenario(
+        "thesis-fig-3.9", {f"controller.loops.{n}.law": "lqr" for n in loops}
+    )
+    r = quadmpc.simulate(sc)
+    assert r.termination is Termination.COMPLETED
+    assert np.all(np.abs(r.x[-1, 0:3] - 1.0) < 0.01)
+    mpc = preset_runs["thesis-fig-3.9"].metrics
+    assert r.metrics["overshoot_pct_x"] > mpc["overshoot_pct_x"]

@@ -47,7 +47,7 @@ def step_response(t: np.ndarray, y: np.ndarray, r: np.ndarray) -> dict[str, floa
     amp = final - before
     after = slice(k, None)
     err = (y[after] - final) * np.sign(amp)
-    overshoot = max(0.0, float(np.max(err)) / abs(amp) * 100.0)
+    overshoot = max(0.0, float(np.max(err) / abs(amp) * 100.0))
     outside = np.flatnonzero(np.abs(y[after] - final) > 0.02 * abs(amp))
     if outside.size == 0:
         settling = 0.0

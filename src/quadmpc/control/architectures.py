@@ -126,7 +126,7 @@ class QuadController(ABC):
 
     def _times(self, t: float, loop: MPCLoop) -> np.ndarray:
         """Times of the loop's reference preview: its horizon, or ``t`` held without preview."""
-        return t + loop.preview_offsets if self.cfg.preview else np.full(loop.cfg.N, t)
+        return t + loop.preview_offsets if self.cfg.preview else np.full(loop.horizon, t)
 
     def _preview(self, ref: Reference, t: float, loop: MPCLoop) -> ReferenceSample:
         """The trajectory at the loop's preview times."""
@@ -170,7 +170,7 @@ class SISOController(QuadController):
         samples: dict[tuple[float, int], ReferenceSample] = {}
         for loop in loops:
             times = self._times(t, loop)
-            key = (loop.cfg.Ts, loop.cfg.N)
+            key = (loop.cfg.Ts, loop.horizon)
             if loop.name in ("theta", "phi"):
                 if key not in tilts:
                     tilts[key] = self._tilt_preview(times, x[8])

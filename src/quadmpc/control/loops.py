@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.linalg
 
 from quadmpc.dynamics import INPUT_NAMES, ROTOR_NAMES, STATE_NAMES, Quadrotor
 from quadmpc.linearize import Subsystem, subsystem
@@ -148,14 +149,24 @@ class MPCLoop:
             du_lo[j], du_hi[j] = lo, hi
         Q = np.diag(np.broadcast_to(np.asarray(cfg.Q, dtype=float), (len(outputs),)))
         R = np.diag(np.broadcast_to(np.asarray(cfg.R, dtype=float), (len(inputs),)))
+        N, P, Nu = cfg.N, None, cfg.Nu
+        if cfg.law == "lqr":
+            # Saturated LQR baseline: one step with the DARE cost-to-go as terminal weight
+            # is the infinite-horizon LQR law (clipped to the input and rate bounds); no
+            # state bounds.
+            N, Nu = 1, None
+            P = scipy.linalg.solve_discrete_are(self.model.Ad, self.model.Bd, C.T @ Q @ C, R)
+            x_lo = x_hi = None
+        self.horizon = N
         self.mpc = LinearMPC(
             self.model.Ad,
             self.model.Bd,
             C,
-            cfg.N,
+            N,
             Q,
             R,
-            Nu=cfg.Nu,
+            Nu=Nu,
+            P=P,
             u_min=u_lo,
             u_max=u_hi,
             du_min=du_lo if np.isfinite(du_lo).any() else None,
@@ -176,7 +187,7 @@ class MPCLoop:
             for u in inputs
         ]
         self.schedule = Schedule(cfg.Ts)
-        self.preview_offsets = cfg.Ts * np.arange(1, cfg.N + 1)
+        self.preview_offsets = cfg.Ts * np.arange(1, N + 1)
         self.log = LoopLog()
         self.solution: MPCSolution | None = None
 
