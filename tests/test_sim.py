@@ -360,3 +360,23 @@ def test_lqr_baseline_flies_the_step_with_more_overshoot(preset_runs):
     assert np.all(np.abs(r.x[-1, 0:3] - 1.0) < 0.01)
     mpc = preset_runs["thesis-fig-3.9"].metrics
     assert r.metrics["overshoot_pct_x"] > mpc["overshoot_pct_x"]
+
+
+def test_dare_terminal_weight_damps_the_thesis_yaw_loop():
+    base = {
+        "reference": {"kind": "step", "start": [0, 0, 1], "target": [0, 0, 1], "time": 1.0},
+        "duration": 30.0,
+        "disturbances": [{"kind": "constant", "value": [0, 0, 0, 0, 0, 0.1]}],
+        "controller.estimator.kind": "eso",
+    }
+    peaks = {}
+    for terminal in ("none", "dare"):
+        over = {**base, "controller.loops.psi.terminal": terminal}
+        r = quadmpc.simulate(quadmpc.load_scenario("thesis-fig-3.9", over))
+        tail = r.t > 20.0
+        peaks[terminal] = (
+            np.degrees(np.abs(r.x[:, 8]).max()),
+            np.degrees(np.abs(r.x[tail, 8]).max()),
+        )
+    assert peaks["dare"][1] < 1e-3 < peaks["none"][1]  # settled vs still ringing at 20 s
+    assert peaks["dare"][0] < 0.5 * peaks["none"][0]

@@ -118,6 +118,9 @@ class LoopConfig(_Model):
     """Bounds on the input change per sample (3.2), by input name."""
     soft: bool = True
     """State bounds soft (exact-penalty slack) or hard."""
+    terminal: Literal["none", "dare"] = "none"
+    """Terminal weight on the last predicted state: none (the thesis' cost) or the DARE
+    cost-to-go of the loop's weights (the finite horizon then acts like the infinite one)."""
     law: Literal["mpc", "lqr"] = "mpc"
     """``mpc``; or ``lqr``, the baseline: the infinite-horizon LQR of the same model and
     weights (DARE), saturated to the input bounds, without state bounds or preview."""

@@ -150,12 +150,13 @@ class MPCLoop:
         Q = np.diag(np.broadcast_to(np.asarray(cfg.Q, dtype=float), (len(outputs),)))
         R = np.diag(np.broadcast_to(np.asarray(cfg.R, dtype=float), (len(inputs),)))
         N, P, Nu = cfg.N, None, cfg.Nu
-        if cfg.law == "lqr":
-            # Saturated LQR baseline: one step with the DARE cost-to-go as terminal weight
-            # is the infinite-horizon LQR law (clipped to the input and rate bounds); no
-            # state bounds.
-            N, Nu = 1, None
+        if cfg.law == "lqr" or cfg.terminal == "dare":
+            # The infinite-horizon cost-to-go of the unconstrained loop (DARE).
             P = scipy.linalg.solve_discrete_are(self.model.Ad, self.model.Bd, C.T @ Q @ C, R)
+        if cfg.law == "lqr":
+            # Saturated LQR baseline: one step with the DARE terminal weight is the
+            # infinite-horizon LQR law (clipped to the input and rate bounds); no state bounds.
+            N, Nu = 1, None
             x_lo = x_hi = None
         self.horizon = N
         self.mpc = LinearMPC(
