@@ -380,3 +380,31 @@ def test_dare_terminal_weight_damps_the_thesis_yaw_loop():
         )
     assert peaks["dare"][1] < 1e-3 < peaks["none"][1]  # settled vs still ringing at 20 s
     assert peaks["dare"][0] < 0.5 * peaks["none"][0]
+
+
+def test_sensor_noise_reaches_the_controller_only_and_is_seeded():
+    noise = {"position": 0.01, "angle": "0.2 deg"}
+    over = {"duration": 5.0, "plant.noise": noise, "controller.estimator.kind": "none"}
+    a = quadmpc.simulate(quadmpc.load_scenario("thesis-fig-4.13", over))
+    b = quadmpc.simulate(quadmpc.load_scenario("thesis-fig-4.13", over))
+    clean = quadmpc.simulate(
+        quadmpc.load_scenario(
+            "thesis-fig-4.13", {k: v for k, v in over.items() if k != "plant.noise"}
+        )
+    )
+    np.testing.assert_array_equal(a.x, b.x)  # same seed, same noise
+    np.testing.assert_array_equal(a.d_true, clean.d_true)  # the wind is not reseeded
+    assert not np.array_equal(a.w, clean.w)  # the controller saw the noise
+    # The logged state is the true one: it is smooth, not 1 cm noisy from sample to sample.
+    assert np.max(np.abs(np.diff(a.x[:, 0]))) < 1e-3
+
+
+def test_high_gain_eso_on_position_amplifies_sensor_noise():
+    """The thesis' ESO gains on the x/y channels do not tolerate 1 cm position noise."""
+    six = {"controller.estimator.channels": ALL_AXES, "duration": 20.0}
+    noise = {"position": 0.01, "velocity": 0.02, "angle": "0.2 deg", "rate": "0.5 deg/s"}
+    clean = quadmpc.simulate(quadmpc.load_scenario("thesis-fig-4.13", six))
+    noisy = quadmpc.simulate(
+        quadmpc.load_scenario("thesis-fig-4.13", {**six, "plant.noise": noise})
+    )
+    assert noisy.metrics["rmse_position"] > 5 * clean.metrics["rmse_position"]

@@ -90,14 +90,33 @@ class VehicleConfig(_Model):
         return _with_fields(QuadParams.preset(self.preset), self.overrides)
 
 
+class NoiseConfig(_Model):
+    """Standard deviations of white Gaussian noise on the measured state (full-state
+    measurement). The controllers see the noisy state; metrics use the true one."""
+
+    position: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.0
+    """On x, y, z (m)."""
+    velocity: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.0
+    """On vx, vy, vz (m/s)."""
+    angle: Annotated[Quantity, Field(ge=0)] = 0.0
+    """On φ, θ, ψ (rad or "… deg")."""
+    rate: Annotated[Quantity, Field(ge=0)] = 0.0
+    """On p, q, r (rad/s or "… deg/s")."""
+
+    def std(self) -> list[float]:
+        """Per-state standard deviations in the order of the plant state."""
+        return [self.position] * 3 + [self.velocity] * 3 + [self.angle] * 3 + [self.rate] * 3
+
+
 class PlantConfig(_Model):
-    """Plant integration, model mismatch and the termination limits of a run."""
+    """Plant integration, model mismatch, sensor noise and the termination limits of a run."""
 
     dt: PosFloat = 0.001
     """RK4 step of the plant (s)."""
     mismatch: dict[str, Any] = Field(default_factory=dict)
     """Vehicle fields that differ in the simulated plant only (e.g. ``{mass: 8.8}``): the
     controllers keep the nominal ``vehicle`` model."""
+    noise: NoiseConfig = Field(default_factory=NoiseConfig)
     max_distance: PosFloat = 1000.0
     """A run stops as diverged when the vehicle is farther than this from the origin (m)."""
     max_tilt: Quantity = Field(default=math.radians(85.0), gt=0)

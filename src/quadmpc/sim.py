@@ -177,9 +177,18 @@ def simulate(
     n = n_steps + 1
     t = np.arange(n) * dt
     d_true = np.zeros((n, 6))
-    seeds = np.random.SeedSequence(scenario.seed).spawn(max(1, len(scenario.disturbances)))
+    # Child i of the scenario's seed drives disturbance i; the next one the sensor noise.
+    n_dist = len(scenario.disturbances)
+    seeds = np.random.SeedSequence(scenario.seed).spawn(n_dist + 1)
     for dist, seed in zip(scenario.make_disturbances(), seeds, strict=False):
         d_true += dist.sample(t, np.random.default_rng(seed))
+    noise_std = np.asarray(scenario.plant.noise.std())
+    noise = (
+        np.random.default_rng(seeds[n_dist]).standard_normal((n_steps // per_tick + 1, 12))
+        * noise_std
+        if noise_std.any()
+        else None
+    )
 
     x = np.empty((n, 12))
     x0 = np.zeros(12)
@@ -204,7 +213,7 @@ def simulate(
     for j, k in enumerate(range(0, n_steps, per_tick)):
         c0 = time.perf_counter()
         try:
-            cmd = ctrl.update(k * dt, x[k], ref)
+            cmd = ctrl.update(k * dt, x[k] if noise is None else x[k] + noise[j], ref)
         except Exception as exc:  # any controller failure ends the run cleanly
             termination = Termination.CONTROLLER_ERROR
             message = f"controller raised at t = {k * dt:.3f} s: {type(exc).__name__}: {exc}"
