@@ -154,7 +154,7 @@ def test_info_prints_versions():
 
 
 def test_every_command_has_help_with_an_example():
-    for command in ("list", "run", "compare", "show", "info"):
+    for command in ("list", "run", "compare", "show", "info", "campaign"):
         result = CliRunner().invoke(cli.app, [command, "--help"], env={"COLUMNS": "200"})
         assert result.exit_code == 0
         assert f"Example: quadmpc {command}" in result.output

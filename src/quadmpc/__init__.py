@@ -3,6 +3,8 @@
 The public names are re-exported here; see README.md for a tour.
 """
 
+from typing import Any
+
 from quadmpc.control import build_controller
 from quadmpc.dynamics import Quadrotor
 from quadmpc.linearize import zoh
@@ -12,6 +14,15 @@ from quadmpc.sim import SimResult, simulate
 
 __version__ = "0.1.0"
 
+
+def __getattr__(name: str) -> Any:
+    # The campaign machinery (process pools, Dask, result tables) loads on first use only.
+    if name in ("load_campaign", "run_campaign"):
+        from quadmpc import campaign
+
+        return getattr(campaign, name)
+    raise AttributeError(f"module 'quadmpc' has no attribute {name!r}")
+
 __all__ = [
     "QuadParams",
     "Quadrotor",
@@ -19,7 +30,9 @@ __all__ = [
     "__version__",
     "build_controller",
     "list_scenarios",
+    "load_campaign",
     "load_scenario",
+    "run_campaign",
     "simulate",
     "zoh",
 ]

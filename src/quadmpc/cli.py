@@ -1,4 +1,4 @@
-"""The ``quadmpc`` command line: list, run, compare, show and info.
+"""The ``quadmpc`` command line: list, run, compare, campaign, show and info.
 
 Every command validates its whole input before it writes anything: a bad scenario file, an
 unknown or mistyped field, an out-of-range value, an override to a path the schema does not
@@ -25,12 +25,22 @@ from importlib import metadata
 from pathlib import Path
 from typing import Annotated, Any, NoReturn
 
+import pandas as pd
 import typer
 import yaml
 from rich.console import Console
-from rich.progress import BarColumn, Progress, TaskProgressColumn, TextColumn, TimeElapsedColumn
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TaskProgressColumn,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
 from rich.table import Table
 
+from quadmpc.campaign import EXECUTORS, load_campaign, run_campaign, summarize
 from quadmpc.errors import ConfigError, ParameterError, QuadmpcError
 from quadmpc.io import (
     METRICS_FILE,
@@ -457,6 +467,126 @@ def compare(
     if not no_plot:
         save_figures(compare_figures(results), folder)
     _present(results, records, as_json=as_json, patterns=metric)
+    typer.echo(f"saved to {folder}", err=True)
+
+
+@contextmanager
+def _campaign_progress(label: str) -> Iterator[Callable[[int, int], None]]:
+    """A callback that shows runs done / total as a bar on stderr from its first call."""
+    bar = Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=_err,
+    )
+
+    def update(done: int, total: int) -> None:
+        if not bar.task_ids:
+            if done:
+                typer.echo(f"resuming: {done} of {total} runs already done", err=True)
+            bar.start()
+            bar.add_task(label, total=total)
+        bar.update(bar.task_ids[0], completed=done)
+
+    try:
+        yield update
+    finally:
+        if bar.live.is_started:  # stopping a bar that never started prints an empty line
+            bar.stop()
+
+
+def summary_tables(summary: pd.DataFrame) -> list[Table]:
+    """One rich table per group of :func:`quadmpc.campaign.summarize`, titled by the group."""
+    tables = []
+    for group, rows in summary[summary["count"] > 0].groupby("group", sort=False):
+        table = Table(title=str(group), title_justify="left", title_style="bold")
+        table.add_column("metric", no_wrap=True)
+        for name in ("n", "mean", "std", "min", "max"):
+            table.add_column(name, justify="right", no_wrap=True)
+        for row in rows.itertuples(index=False):
+            stats = (_format(float(v)) for v in (row.mean, row.std, row.min, row.max))
+            table.add_row(row.metric, str(int(row.count)), *stats)
+        tables.append(table)
+    return tables
+
+
+@app.command()
+def campaign(
+    file: Annotated[Path, typer.Argument(metavar="FILE", help="A campaign file (.yaml/.toml).")],
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out",
+            "-o",
+            help="The campaign's folder; rerunning into it resumes "
+            "\\[default: runs/<name>-campaign].",
+        ),
+    ] = None,
+    executor: Annotated[
+        str,
+        typer.Option(
+            "--executor",
+            "-e",
+            metavar="|".join(EXECUTORS),
+            help="local: processes on this machine; dask: a Dask cluster; serial: one by one.",
+        ),
+    ] = "local",
+    workers: Annotated[
+        int | None,
+        typer.Option(
+            "--workers", "-w", min=1, help="Local processes \\[default: the number of CPUs]."
+        ),
+    ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option(
+            "--scheduler",
+            metavar="ADDRESS",
+            help="A running Dask scheduler (tcp://host:8786) \\[default: a local cluster].",
+        ),
+    ] = None,
+    retry_errors: Annotated[
+        bool, typer.Option("--retry-errors", help="Run again the runs recorded as errors.")
+    ] = False,
+    overrides: OverrideOpt = None,
+) -> None:
+    """Run a campaign (seeds × grid × variants of one scenario) and summarize it over seeds.
+
+    Every run is validated first. Each finished run is saved at once in OUT/results/;
+    rerunning the same command skips those (resume). OUT gets results.parquet, results.csv,
+    summary.csv (per group: mean/std/min/max over seeds) and campaign.yaml. --set applies to
+    every run (a grid point or variant setting the same path wins).
+
+    Example: quadmpc campaign examples/campaign-estimators.yaml --workers 2
+    """
+    with _user_errors():
+        camp = load_campaign(file, parse_overrides(overrides or []))
+        folder = out if out is not None else inside(RUNS_DIR, f"{camp.name}-campaign")
+        try:
+            with _campaign_progress(camp.name) as progress:
+                table = run_campaign(
+                    camp,
+                    folder,
+                    executor=executor,
+                    workers=workers,
+                    scheduler=scheduler,
+                    retry_errors=retry_errors,
+                    progress=progress,
+                )
+        except KeyboardInterrupt:
+            typer.echo(
+                f"interrupted: the finished runs are saved in {folder}; "
+                "run the same command again to resume",
+                err=True,
+            )
+            raise typer.Exit(130) from None
+    for summary in summary_tables(summarize(table)):
+        _out.print(summary)
+    failed = table[table["termination"] != "completed"]
+    for row in failed.itertuples(index=False):
+        typer.echo(f"{row.id}: {row.termination}: {row.message}", err=True)
     typer.echo(f"saved to {folder}", err=True)
 
 

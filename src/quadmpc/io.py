@@ -161,7 +161,7 @@ def write_scenario(folder: Path, scenario: QuadrotorScenario | LadrcScenario) ->
     return write_text(folder, SCENARIO_FILE, text)
 
 
-def _write_table(folder: Path, name: str, frame: pd.DataFrame) -> Path:
+def write_table(folder: Path, name: str, frame: pd.DataFrame) -> Path:
     final = inside(folder, name)
     with atomic_path(final) as tmp:
         if name.endswith(".csv"):
@@ -242,11 +242,11 @@ def save_result(result: Result, out_dir: Path, *, csv: bool = False) -> list[Pat
         loops: pd.DataFrame | None = _loop_frame(result.loops)
     else:
         series, loops = _ladrc_frame(result.runs), None
-    written.append(_write_table(out_dir, TIMESERIES_FILE, series))
+    written.append(write_table(out_dir, TIMESERIES_FILE, series))
     if csv:
-        written.append(_write_table(out_dir, TIMESERIES_CSV, series))
+        written.append(write_table(out_dir, TIMESERIES_CSV, series))
     if loops is not None:
-        written.append(_write_table(out_dir, LOOPS_FILE, loops))
+        written.append(write_table(out_dir, LOOPS_FILE, loops))
     written.append(write_json(out_dir, METRICS_FILE, status_record(result)))
     return written
 
@@ -340,7 +340,7 @@ def load_result(folder: Path) -> Result:
         raise ConfigError(f"{folder}: not a saved run (no {SCENARIO_FILE})")
     data = yaml.safe_load((folder / SCENARIO_FILE).read_text(encoding="utf-8"))
     scenario = scenario_from_dict(data)
-    status = _restore_floats(read_json(folder / METRICS_FILE))
+    status = restore_floats(read_json(folder / METRICS_FILE))
     if status.get("termination") == "error":
         raise ConfigError(f"{folder}: the run did not finish ({status.get('message')})")
     series = _read_table(folder / TIMESERIES_FILE)
@@ -379,12 +379,12 @@ def load_result(folder: Path) -> Result:
     return result
 
 
-def _restore_floats(value: Any) -> Any:
+def restore_floats(value: Any) -> Any:
     """Undo :func:`_jsonable`'s strings for non-finite floats."""
     if isinstance(value, dict):
-        return {k: _restore_floats(v) for k, v in value.items()}
+        return {k: restore_floats(v) for k, v in value.items()}
     if isinstance(value, list):
-        return [_restore_floats(v) for v in value]
+        return [restore_floats(v) for v in value]
     if isinstance(value, str) and value in ("inf", "-inf", "nan"):
         return float(value)
     return value

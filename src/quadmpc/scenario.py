@@ -510,7 +510,7 @@ Scenario = QuadrotorScenario | LadrcScenario
 
 
 # -- loading ---------------------------------------------------------------------------------
-def _format_validation_error(exc: ValidationError) -> str:
+def format_validation_error(exc: ValidationError) -> str:
     lines = []
     for err in exc.errors():
         path = ".".join(str(p) for p in err["loc"] if not str(p).startswith("function-"))
@@ -530,7 +530,7 @@ def scenario_from_dict(data: Mapping[str, Any]) -> Scenario:
     try:
         return model.model_validate(dict(data))
     except ValidationError as exc:
-        raise ConfigError(_format_validation_error(exc)) from None
+        raise ConfigError(format_validation_error(exc)) from None
     except ParameterError as exc:
         raise ConfigError(str(exc)) from None
 

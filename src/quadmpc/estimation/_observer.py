@@ -11,7 +11,6 @@ from __future__ import annotations
 from typing import Literal
 
 import numpy as np
-import scipy.signal
 
 from quadmpc._validate import as_array
 from quadmpc.errors import NonFiniteError, ParameterError, ShapeError
@@ -128,6 +127,8 @@ def place_observer(A: np.ndarray, C: np.ndarray, poles: np.ndarray) -> np.ndarra
         L_r = (phi_A @ np.linalg.solve(observability_matrix(A, C_r), e_n)).reshape(n, 1)
     else:
         try:
+            import scipy.signal  # deferred: heavy, and needed only for multi-output placement
+
             result = scipy.signal.place_poles(A.T, C_r.T, poles)
         except ValueError as exc:
             raise ParameterError(f"poles: pole placement failed ({exc})") from None
