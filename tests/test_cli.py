@@ -288,3 +288,26 @@ def test_progress_bar_only_for_runs_longer_than_the_delay(monkeypatch):
 
     assert "100%" in shown(0.0) and "demo" in shown(0.0)
     assert shown(60.0) == ""
+
+
+def test_ctrl_c_inside_the_simulation_saves_the_partial_run(tmp_path, monkeypatch):
+    from quadmpc.control import QuadController
+
+    real_update = QuadController.update
+    calls = {"n": 0}
+
+    def interrupt_after_ten(self, t, x, reference):
+        calls["n"] += 1
+        if calls["n"] > 10:
+            raise KeyboardInterrupt
+        return real_update(self, t, x, reference)
+
+    monkeypatch.setattr(QuadController, "update", interrupt_after_ten)
+    out = tmp_path / "run"
+    args = ["run", "thesis-fig-3.9", "--out", str(out), "--no-plot", "--set", "duration=5"]
+    result = CliRunner().invoke(cli.app, args)
+    assert result.exit_code == 130
+    record = json.loads((out / "metrics.json").read_text())
+    assert record["termination"] == "interrupted"
+    saved = pd.read_parquet(out / "timeseries.parquet")
+    assert saved["t"].iloc[-1] == pytest.approx(1.0)

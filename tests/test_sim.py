@@ -408,3 +408,22 @@ def test_high_gain_eso_on_position_amplifies_sensor_noise():
         quadmpc.load_scenario("thesis-fig-4.13", {**six, "plant.noise": noise})
     )
     assert noisy.metrics["rmse_position"] > 5 * clean.metrics["rmse_position"]
+
+
+def test_ctrl_c_returns_the_partial_run(monkeypatch):
+    sc = quadmpc.load_scenario("thesis-fig-3.9", {"duration": 5.0})
+    calls = {"n": 0}
+    real_update = quadmpc.control.QuadController.update
+
+    def interrupt_after_ten(self, t, x, reference):
+        calls["n"] += 1
+        if calls["n"] > 10:
+            raise KeyboardInterrupt
+        return real_update(self, t, x, reference)
+
+    monkeypatch.setattr(quadmpc.control.QuadController, "update", interrupt_after_ten)
+    r = quadmpc.simulate(sc)
+    assert r.termination is Termination.INTERRUPTED
+    assert "interrupted at t = 1.000 s" in r.message
+    assert r.t[-1] == pytest.approx(1.0) and len(r.x) == len(r.U) == len(r.t)
+    assert np.all(np.isfinite(r.x))

@@ -397,6 +397,8 @@ def run(
     _save(result, folder, csv=csv, plot=not no_plot)
     _present({"": result}, {"": folder / METRICS_FILE}, as_json=as_json, patterns=metric)
     typer.echo(f"saved to {folder}", err=True)
+    if result.termination.value == "interrupted":
+        raise typer.Exit(130)
 
 
 @app.command()

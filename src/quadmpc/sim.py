@@ -38,6 +38,7 @@ class Termination(StrEnum):
     NON_FINITE = "non-finite state"
     DIVERGED = "diverged"
     CONTROLLER_ERROR = "controller error"
+    INTERRUPTED = "interrupted"
 
 
 @dataclass(eq=False)
@@ -210,42 +211,47 @@ def simulate(
     max_dist, max_tilt = scenario.plant.max_distance, scenario.plant.max_tilt
     report_every = max(1, n_steps // per_tick // 100)
     last = filled = 0  # index of the last valid state; rows with a command logged
-    for j, k in enumerate(range(0, n_steps, per_tick)):
-        c0 = time.perf_counter()
-        try:
-            cmd = ctrl.update(k * dt, x[k] if noise is None else x[k] + noise[j], ref)
-        except Exception as exc:  # any controller failure ends the run cleanly
-            termination = Termination.CONTROLLER_ERROR
-            message = f"controller raised at t = {k * dt:.3f} s: {type(exc).__name__}: {exc}"
-            break
-        c1 = time.perf_counter()
-        steps = min(per_tick, n_steps - k)
-        filled = k + steps  # rows [k, filled) carry this command
-        U_plant = cmd.U if not faults else quad.M @ (cmd.w * _rotor_efficiency(faults, k * dt))
-        U[k : k + steps] = U_plant
-        w[k : k + steps] = cmd.w
-        sat[k : k + steps] = cmd.saturated
-        d_est[k : k + steps] = ctrl.estimator.accel
-        p0 = time.perf_counter()
-        done = quad.advance(x[k], U_plant, d_true[k : k + steps], dt, x[k + 1 : k + 1 + steps])
-        p1 = time.perf_counter()
-        t_ctrl += c1 - c0
-        t_plant += p1 - p0
-        last = k + done
-        if done < steps:
-            termination = Termination.NON_FINITE
-            message = f"non-finite plant state at t = {(last + 1) * dt:.3f} s"
-            break
-        xe = x[last]
-        if math.hypot(xe[0], xe[1], xe[2]) > max_dist or max(abs(xe[6]), abs(xe[7])) > max_tilt:
-            termination = Termination.DIVERGED
-            message = (
-                f"diverged at t = {last * dt:.3f} s: position {np.round(xe[0:3], 2).tolist()} m, "
-                f"roll {np.degrees(xe[6]):.1f}°, pitch {np.degrees(xe[7]):.1f}°"
-            )
-            break
-        if progress is not None and j % report_every == 0:
-            progress(k / n_steps)
+    try:
+        for j, k in enumerate(range(0, n_steps, per_tick)):
+            c0 = time.perf_counter()
+            try:
+                cmd = ctrl.update(k * dt, x[k] if noise is None else x[k] + noise[j], ref)
+            except Exception as exc:  # any controller failure ends the run cleanly
+                termination = Termination.CONTROLLER_ERROR
+                message = f"controller raised at t = {k * dt:.3f} s: {type(exc).__name__}: {exc}"
+                break
+            c1 = time.perf_counter()
+            steps = min(per_tick, n_steps - k)
+            filled = k + steps  # rows [k, filled) carry this command
+            U_plant = cmd.U if not faults else quad.M @ (cmd.w * _rotor_efficiency(faults, k * dt))
+            U[k : k + steps] = U_plant
+            w[k : k + steps] = cmd.w
+            sat[k : k + steps] = cmd.saturated
+            d_est[k : k + steps] = ctrl.estimator.accel
+            p0 = time.perf_counter()
+            done = quad.advance(x[k], U_plant, d_true[k : k + steps], dt, x[k + 1 : k + 1 + steps])
+            p1 = time.perf_counter()
+            t_ctrl += c1 - c0
+            t_plant += p1 - p0
+            last = k + done
+            if done < steps:
+                termination = Termination.NON_FINITE
+                message = f"non-finite plant state at t = {(last + 1) * dt:.3f} s"
+                break
+            xe = x[last]
+            if math.hypot(xe[0], xe[1], xe[2]) > max_dist or max(abs(xe[6]), abs(xe[7])) > max_tilt:
+                termination = Termination.DIVERGED
+                pos = np.round(xe[0:3], 2).tolist()
+                message = (
+                    f"diverged at t = {last * dt:.3f} s: position {pos} m, "
+                    f"roll {np.degrees(xe[6]):.1f}°, pitch {np.degrees(xe[7]):.1f}°"
+                )
+                break
+            if progress is not None and j % report_every == 0:
+                progress(k / n_steps)
+    except KeyboardInterrupt:  # Ctrl-C: stop cleanly and return what was simulated
+        termination = Termination.INTERRUPTED
+        message = f"interrupted at t = {last * dt:.3f} s"
     # A last state no command acted on repeats the one before it (or the initial hold).
     if 0 < last and last >= filled:
         for arr in (U, w, sat, d_est):
