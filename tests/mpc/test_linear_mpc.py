@@ -8,6 +8,7 @@ import scipy.linalg as sla
 from conftest import reference_solve
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from thesis_loops import DEG
 
 from quadmpc.errors import NonFiniteError, ParameterError, ShapeError
 from quadmpc.mpc import LinearMPC, SolveStatus
@@ -158,13 +159,28 @@ def test_osqp_backend_agrees_with_daqp(loops):
 
 
 def test_soft_penalty_is_exact_when_hard_problem_is_feasible(loops):
-    loop = loops["x"]
+    """From starts where the hard state bounds are active, the soft plan is the hard plan."""
+    loop = loops["pitch"]
     soft, hard = LinearMPC(**loop.kwargs()), LinearMPC(**loop.kwargs(soft=False))
-    for x, sol in simulate(soft, loop, 40):
-        other = hard.solve(x, loop.r)
-        assert other.fallback is None
-        assert np.abs(sol.slack).max() == 0.0
-        np.testing.assert_allclose(sol.u, other.u, atol=1e-8)
+    rng = np.random.default_rng(7)
+    compared = active = 0
+    for _ in range(80):
+        x = rng.uniform(0.95 * hard.x_min, 0.95 * hard.x_max)
+        r = rng.uniform(-12, 12, size=1) * DEG  # references beyond the ±10° bound, too
+        exact = hard.solve(x, r)
+        hard.reset()
+        if exact.fallback is not None:  # no admissible plan from this start
+            continue
+        sol = soft.solve(x, r)
+        soft.reset()
+        compared += 1
+        at_bound = np.isclose(exact.x_pred[1:], hard.x_max, atol=1e-9) | np.isclose(
+            exact.x_pred[1:], hard.x_min, atol=1e-9
+        )
+        active += bool(at_bound.any())
+        assert np.abs(sol.slack).max() <= 1e-9
+        np.testing.assert_allclose(sol.u, exact.u, atol=1e-7)
+    assert compared >= 40 and active >= 10, (compared, active)
 
 
 # ------------------------------------------------------------------ bounds along closed loops
@@ -326,3 +342,31 @@ def test_invalid_construction_is_rejected(kwargs, error, match):
     base.update(kwargs)
     with pytest.raises(error, match=match):
         LinearMPC(**base)
+
+
+@pytest.mark.parametrize("u_prev", [-50.0, -6.5, 6.5, 50.0])
+def test_previous_input_beyond_the_bounds_still_gives_an_admissible_input(loops, u_prev):
+    loop = loops["pitch"]
+    mpc = LinearMPC(**loop.kwargs(du_min=-0.5, du_max=0.5))
+    sol = mpc.solve(loop.x0, loop.r, u_prev=[u_prev])
+    edge = np.clip(u_prev, mpc.u_min, mpc.u_max)
+    np.testing.assert_allclose(sol.u0, edge)  # the input bound nearest the rate-limited move
+    for _ in range(30):  # and the loop never leaves the box afterwards
+        sol = mpc.solve(loop.x0, loop.r)
+        assert np.all(sol.u >= mpc.u_min) and np.all(sol.u <= mpc.u_max)
+
+
+def test_infinite_bound_on_the_wrong_side_rejected(loops):
+    loop = loops["pitch"]
+    with pytest.raises(ParameterError, match="u_min"):
+        LinearMPC(**loop.kwargs(u_min=np.inf, u_max=np.inf))
+    with pytest.raises(ParameterError, match="x_max"):
+        LinearMPC(**loop.kwargs(x_max=[-np.inf, 1.0]))
+
+
+def test_solution_plan_is_not_shared_with_the_controller(loops):
+    loop = loops["pitch"]
+    mpc = LinearMPC(**loop.kwargs())
+    sol = mpc.solve(loop.x0, loop.r)
+    sol.u[:] = 1e6  # a caller scribbling on the record must not change the fallback plan
+    assert np.all(np.abs(mpc._plan) <= mpc.u_max)

@@ -112,6 +112,8 @@ def _bounds(lower: object, upper: object, size: int, name: str) -> tuple[np.ndar
         arr = as_array(value, label, finite=False)
         if np.isnan(arr).any():
             raise NonFiniteError(f"{label}: contains NaN")
+        if (arr == -default).any():
+            raise ParameterError(f"{label}: {-default} is not a bound")
         if arr.ndim == 0:
             arr = np.full(size, float(arr))
         out.append(as_array(arr, label, (size,), finite=False).copy())
@@ -213,7 +215,7 @@ class LinearMPC:
         Qw = _weight(Q, p, "Q", definite=False)
         Rw = _weight(R, m, "R", definite=True)
         Pw = None if P is None else _weight(P, n, "P", definite=False)
-        self.A, self.B, self.C = A, B, C
+        self.A, self.B, self.C = A.copy(), B.copy(), C.copy()
         self.n, self.m, self.p, self.N, self.Nu = n, m, p, N, Nu
         self.Q, self.R, self.P = Qw, Rw, Pw
         self.on_nonfinite = on_nonfinite
@@ -565,18 +567,27 @@ class LinearMPC:
         return arr
 
     def _first_bounds(self, u_prev: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-        """Bounds of ``u_0``: input bounds intersected with the rate bounds about ``u_prev``."""
+        """Bounds of ``u_0``: input bounds intersected with the rate bounds about ``u_prev``.
+
+        Where the two do not intersect (a ``u_prev`` beyond the input bounds by more than a
+        rate step) the input bounds win: ``u_0`` is pinned to the input bound nearest
+        ``u_prev``, the admissible input closest to what the rate bound asks.
+        """
         if u_prev is None:
             return self.u_min, self.u_max
-        return (
-            np.maximum(self.u_min, u_prev + self.du_min),
-            np.minimum(self.u_max, u_prev + self.du_max),
-        )
+        lo = np.maximum(self.u_min, u_prev + self.du_min)
+        hi = np.minimum(self.u_max, u_prev + self.du_max)
+        empty = lo > hi
+        if empty.any():
+            edge = np.clip(u_prev, self.u_min, self.u_max)
+            lo, hi = np.where(empty, edge, lo), np.where(empty, edge, hi)
+        return lo, hi
 
     def _accept(self, plan: np.ndarray, *, fallback: bool) -> None:
         """Remember the applied input and the plan for the next solve and the fallback."""
+        np.clip(plan, self.u_min, self.u_max, out=plan)  # never an input beyond its bounds
         self._u_last = plan[0].copy()
-        self._plan = plan
+        self._plan = plan.copy()
         self._plan_age = self._plan_age + 1 if fallback else 0
 
     def _fallback(
@@ -592,12 +603,10 @@ class LinearMPC:
     ) -> MPCSolution:
         """Previous plan shifted one step if still admissible, else a saturated safe input.
 
-        ``lo0``/``up0`` bound the first input (input and rate bounds); if they contradict each
-        other (a previous input far outside the input bounds) the input bounds win.
+        ``lo0``/``up0`` bound the first input (input and rate bounds, see
+        :meth:`_first_bounds`).
         """
         self.fallback_count += 1
-        if (lo0 > up0).any():
-            lo0, up0 = self.u_min, self.u_max
         plan = None
         if self._plan is not None and self._plan_age < self.N - 1:
             shifted = np.vstack([self._plan[1:], self._plan[-1:]])
