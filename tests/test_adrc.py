@@ -198,3 +198,21 @@ def test_bad_input():
         SecondOrderProcess().step(np.zeros(2), 1.0, 0.01, method="euler")
     with pytest.raises(ParameterError, match="r_time"):
         ex.continuous_example(d_time=0.5)
+
+
+def test_control_law_refuses_a_non_finite_estimate():
+    ctrl = LADRC(1.0, 1.0, 10.0)
+    with pytest.raises(NonFiniteError):
+        ctrl.control(1.0, np.array([np.nan, 0.0, 0.0]))
+
+
+def test_simulate_loop_resets_a_reused_controller():
+    from quadmpc.adrc_examples import simulate_loop
+
+    ctrl = LADRC(1.0, 1.0, 5.0, Ts=0.01)
+    kw = {"t_end": 5.0, "r_time": 1.0, "r_amp": 1.0, "d_time": 3.0, "d_amp": 0.5}
+    first = simulate_loop(SecondOrderProcess(), ctrl, **kw)
+    second = simulate_loop(SecondOrderProcess(), ctrl, **kw)
+    np.testing.assert_array_equal(first.y, second.y)
+    with pytest.raises(ParameterError, match="r_amp"):
+        simulate_loop(SecondOrderProcess(), ctrl, **{**kw, "r_amp": 0.0})

@@ -16,7 +16,7 @@ from functools import lru_cache
 import numpy as np
 
 from quadmpc._validate import as_array, positive
-from quadmpc.errors import ParameterError
+from quadmpc.errors import NonFiniteError, ParameterError
 from quadmpc.estimation._observer import Form
 from quadmpc.estimation.eso import ESO, DiscreteESO, settling_time_pole
 from quadmpc.linearize import zoh
@@ -185,7 +185,8 @@ class LADRC:
 
     @property
     def observer_pole(self) -> float:
-        """``s_ESO = k_ESO·s_CL`` (4.23), mapped to ``exp(s_ESO·Ts)`` when discrete."""
+        """``s_ESO = k_ESO·s_CL`` (4.23), continuous (the discrete observer's z-plane pole
+        ``exp(s_ESO·Ts)`` is ``observer.z_poles``)."""
         return self._s_eso
 
     @property
@@ -215,6 +216,8 @@ class LADRC:
             raise ParameterError(f"r: expected a number or up to {n} derivatives, got {r!r}")
         ref[: r_arr.size] = r_arr
         u = (self._k @ (ref - xhat[:n]) - xhat[n]) / self.observer.b0
+        if not math.isfinite(u):
+            raise NonFiniteError(f"control: non-finite input from r = {r!r}, xhat = {xhat!r}")
         return min(max(float(u), self._u_min), self._u_max)
 
     def update(self, y: float, r: float | Sequence[float], u_applied: float | None = None) -> float:

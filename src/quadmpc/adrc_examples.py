@@ -179,7 +179,7 @@ def simulate_loop(
     ----------
     process : SecondOrderProcess
     controller : LADRC
-        A fresh (or reset) controller of order 2.
+        A controller of order 2 (reset here, so a controller can be reused).
     t_end : float
         Duration (s).
     r_time, r_amp : float
@@ -193,6 +193,9 @@ def simulate_loop(
     """
     if controller.observer.order != 2:
         raise ParameterError("controller: the process of (4.12) needs a second-order LADRC")
+    if r_amp == 0 or not math.isfinite(r_amp):
+        raise ParameterError(f"r_amp: the reference step must be finite and non-zero, got {r_amp}")
+    controller.reset()
     if not 0.0 <= r_time < d_time < positive(t_end, "t_end"):
         raise ParameterError(
             f"need 0 ≤ r_time < d_time < t_end, got {r_time!r}, {d_time!r}, {t_end!r}"

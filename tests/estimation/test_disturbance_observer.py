@@ -148,3 +148,12 @@ def test_bad_input():
         obs.update([np.nan], [0.0])
     with pytest.raises(ShapeError, match="u_prev"):
         obs.update([1.0], [0.0, 1.0])
+
+
+def test_poorly_observable_pair_is_refused_not_misplaced():
+    """Passes the rank test, yet no reasonable gain places the poles: an error, not bad poles."""
+    A = np.diag([0.5, 0.5 + 1e-8])
+    B = np.zeros((2, 1))
+    C = np.array([[1.0, 1.0]])
+    with pytest.raises(ObservabilityError, match="poorly observable"):
+        DisturbanceObserver(A, B, C, E=np.array([[1.0], [0.0]]), poles=[0.1, 0.2, 0.3])

@@ -13,7 +13,7 @@ from typing import Literal
 import numpy as np
 
 from quadmpc._validate import as_array
-from quadmpc.errors import NonFiniteError, ParameterError, ShapeError
+from quadmpc.errors import NonFiniteError, ObservabilityError, ParameterError, ShapeError
 
 Form = Literal["current", "prediction"]
 _FORMS = ("current", "prediction")
@@ -133,7 +133,19 @@ def place_observer(A: np.ndarray, C: np.ndarray, poles: np.ndarray) -> np.ndarra
         except ValueError as exc:
             raise ParameterError(f"poles: pole placement failed ({exc})") from None
         L_r = np.asarray(result.gain_matrix, dtype=float).T
-    return L_r @ to_outputs
+    L = L_r @ to_outputs
+    # A nearly unobservable pair passes the rank test but yields huge gains that miss the
+    # poles: check the placed characteristic polynomial against the requested one.
+    want = real_polynomial(poles)
+    got = np.poly(A - L @ C).real
+    err = np.max(np.abs(got - want)) / max(1.0, np.max(np.abs(want)))
+    if not err <= 1e-6:
+        raise ObservabilityError(
+            f"poles: the pair (A, C) is too poorly observable to place {np.round(poles, 6)} "
+            f"(characteristic polynomial off by {err:.2g} relative, gain norm "
+            f"{np.linalg.norm(L):.3g})"
+        )
+    return L
 
 
 class DiscreteLuenberger:

@@ -146,6 +146,11 @@ class OsqpBackend:
     Soft rows get explicit slack variables ``s >= 0``: ``A z - s <= u_A`` and
     ``A z + s >= l_A``. Tolerances default to tight values; OSQP remains a first-order method
     and is only as exact as they are.
+
+    Experimental: on these small condensed QPs with active soft constraints (large penalty
+    weights) it can hit its iteration limit where DAQP solves in microseconds, and its
+    "solved" plans can differ from the exact optimum by ~1e-4 of the input range. DAQP is
+    the default; this backend is for large sparse problems and cross-checks.
     """
 
     _STATUS: ClassVar[dict[str, SolveStatus]] = {
