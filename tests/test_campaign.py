@@ -423,3 +423,21 @@ def test_dask_cluster_gives_the_serial_table(tiny, serial_table, tmp_path):
 def test_dask_starts_its_own_loopback_cluster(tiny, serial_table, tmp_path):
     table = cmp.run_campaign(tiny, tmp_path, executor="dask", workers=1)
     pd.testing.assert_frame_equal(_flight(table), _flight(serial_table), check_exact=True)
+
+
+def test_an_interrupted_run_is_never_saved_as_done(tmp_path, monkeypatch):
+    from quadmpc.sim import Termination
+
+    def cut_short(scenario, **kw):
+        result = simulate(scenario, **kw)
+        result.termination = Termination.INTERRUPTED  # as if Ctrl-C hit mid-run
+        return result
+
+    monkeypatch.setattr(cmp, "simulate", cut_short)
+    out = tmp_path / "out"
+    with pytest.raises(KeyboardInterrupt):
+        cmp.run_campaign(cmp.campaign_from_dict(TINY), out, executor="serial")
+    assert not list((out / "results").glob("*.json"))  # nothing recorded as finished
+    monkeypatch.setattr(cmp, "simulate", simulate)
+    table = cmp.run_campaign(cmp.campaign_from_dict(TINY), out, executor="serial")
+    assert len(table) == 4 and set(table["termination"]) == {"completed"}

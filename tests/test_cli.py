@@ -193,6 +193,10 @@ BAD_CASES = [
     (["compare", "thesis-fig-4.13", "--variant", "../up:seed=2"], "label '../up'"),
     (["compare", "thesis-fig-4.13", "--variant", "a:seed=x"], "seed: Input should be a valid"),
     (["show", "taken"], "not a saved run"),
+    (["show", "no-such-folder"], "no such folder"),
+    (["run", "thesis-fig-4.13", "--set", "duration=1e9"], "plant steps; at most 1e+07"),
+    (["run", "thesis-fig-4.13", "--set", "plant.dt=1e-9"], "plant steps; at most 1e+07"),
+    (["compare", "thesis-fig-4.13", "--variant", "compare.json:seed=1"], "looks like a file"),
 ]
 
 
@@ -311,3 +315,31 @@ def test_ctrl_c_inside_the_simulation_saves_the_partial_run(tmp_path, monkeypatc
     assert record["termination"] == "interrupted"
     saved = pd.read_parquet(out / "timeseries.parquet")
     assert saved["t"].iloc[-1] == pytest.approx(1.0)
+
+
+def test_unwritable_output_folder_refused_before_running(workdir, monkeypatch):
+    monkeypatch.setattr(cli.os, "access", lambda path, mode: False)
+    before = _tree(workdir)
+    result = CliRunner().invoke(cli.app, ["run", "thesis-fig-3.9", "--out", "ro/sub"])
+    assert result.exit_code == 2
+    assert "is not a writable folder" in result.output
+    assert _tree(workdir) == before
+
+
+def test_show_on_a_corrupted_run_is_a_clear_error(tmp_path):
+    out = tmp_path / "run"
+    args = ["run", "thesis-fig-3.9", "--out", str(out), "--no-plot", "--set", "duration=1"]
+    assert CliRunner().invoke(cli.app, args).exit_code == 0
+    (out / "timeseries.parquet").write_bytes(b"not parquet")
+    result = CliRunner().invoke(cli.app, ["show", str(out), "--no-plot"])
+    assert result.exit_code == 2
+    assert "not a readable saved run" in result.output and "Traceback" not in result.output
+
+
+def test_figures_are_written_before_the_metrics(tmp_path):
+    out = tmp_path / "run"
+    args = ["run", "thesis-fig-3.9", "--out", str(out), "--set", "duration=1"]
+    assert CliRunner().invoke(cli.app, args).exit_code == 0
+    metrics_time = (out / "metrics.json").stat().st_mtime_ns
+    figures = list(out.glob("*.png")) + list(out.glob("*.pdf"))
+    assert figures and all(f.stat().st_mtime_ns <= metrics_time for f in figures)

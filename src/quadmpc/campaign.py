@@ -44,6 +44,7 @@ import json
 import multiprocessing
 import os
 import re
+import signal
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -85,7 +86,7 @@ from quadmpc.scenario import (
     read_scenario_file,
     scenario_from_dict,
 )
-from quadmpc.sim import simulate
+from quadmpc.sim import Termination, simulate
 
 CAMPAIGN_FILE = "campaign.yaml"
 RESULTS_DIR = "results"
@@ -441,6 +442,8 @@ def execute_run(
     try:
         sc = scenario_from_dict(scenario)
         result = simulate(sc)
+        if result.termination is Termination.INTERRUPTED:
+            raise KeyboardInterrupt  # a cut-short run is not a result: never saved as done
         outcome = {
             "termination": result.termination.value,
             "message": result.message,
@@ -502,9 +505,14 @@ def _process_context() -> multiprocessing.context.BaseContext:
     return context
 
 
+def _ignore_sigint() -> None:
+    """Worker initializer: Ctrl-C is the parent's to handle (it cancels the pool)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 @contextmanager
 def _local(workers: int) -> Iterator[Execute]:
-    pool = ProcessPoolExecutor(workers, mp_context=_process_context())
+    pool = ProcessPoolExecutor(workers, mp_context=_process_context(), initializer=_ignore_sigint)
 
     def execute(tasks: Mapping[str, Task]) -> Iterator[tuple[str, dict[str, Any]]]:
         with _single_threaded_children():  # the workers start on the first submissions
@@ -513,8 +521,15 @@ def _local(workers: int) -> Iterator[Execute]:
 
     try:
         yield execute
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+    except BaseException:
+        # Interrupted or failed: do not wait for running simulations whose results would
+        # be thrown away; stop the workers now.
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            proc.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    else:
+        pool.shutdown(wait=True)
 
 
 @contextmanager
@@ -610,7 +625,8 @@ def _read_record(path: Path, run: Run) -> dict[str, Any] | None:
         record = restore_floats(read_json(path))
     except ConfigError:
         return None
-    return record if record.get("id") == run.id and "termination" in record else None
+    done = record.get("id") == run.id and record.get("termination") not in (None, "interrupted")
+    return record if done else None
 
 
 def _grid_column(values: list[Any]) -> list[Any]:

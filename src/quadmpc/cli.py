@@ -14,6 +14,7 @@ and exits with status 1 (130 on Ctrl-C).
 from __future__ import annotations
 
 import json
+import os
 import platform
 import re
 import time
@@ -181,6 +182,11 @@ def parse_variants(items: Sequence[str]) -> dict[str, dict[str, Any]]:
             )
         if label in out:
             raise ConfigError(f"--variant: the label {label!r} is used twice")
+        if re.search(r"\.(json|png|pdf|parquet|csv|yaml)$", label):
+            raise ConfigError(
+                f"--variant {item!r}: the label {label!r} looks like a file name; the compare "
+                "folder's own files use such names"
+            )
         parts = [p for p in _VARIANT_SPLIT.split(spec) if p.strip()]
         out[label] = parse_overrides(parts, what=f"--variant {label}")
     return out
@@ -202,7 +208,17 @@ def out_folder(out: Path | None, name: str, *, overwrite: bool) -> Path:
         raise ConfigError(
             f"--out {out}: the folder is not empty (use --overwrite to replace files)"
         )
+    _check_writable(out)
     return out
+
+
+def _check_writable(out: Path) -> None:
+    """Refuse, before anything runs, an output folder that could not be written."""
+    probe = out.absolute()
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
+        raise ConfigError(f"--out {out}: {probe} is not a writable folder")
 
 
 # -- running ---------------------------------------------------------------------------------
@@ -263,12 +279,13 @@ def _record_failure(folder: Path, scenario: Scenario, exc: BaseException, stage:
 
 
 def _save(result: Result, folder: Path, *, csv: bool, plot: bool) -> list[Path]:
+    # Figures first: save_result writes metrics.json last, so a complete metrics.json
+    # means every file of the run is there.
     try:
-        paths = save_result(result, folder, csv=csv)
+        paths = save_figures(run_figures(result), folder) if plot else []
+        paths += save_result(result, folder, csv=csv)
     except BaseException as exc:
         _record_failure(folder, result.scenario, exc, "saving")
-    if plot:
-        paths += save_figures(run_figures(result), folder)
     return paths
 
 

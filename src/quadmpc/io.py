@@ -46,6 +46,7 @@ from quadmpc.scenario import (
     LOOP_SUBSYSTEM,
     LadrcScenario,
     QuadrotorScenario,
+    read_scenario_file,
     scenario_from_dict,
 )
 from quadmpc.sim import SimResult, Termination
@@ -278,6 +279,7 @@ def write_failure(
 
 def save_figures(figures: Mapping[str, Any], out_dir: Path) -> list[Path]:
     """Save each :class:`matplotlib.figure.Figure` as ``<stem>.png`` and ``<stem>.pdf``."""
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
     written = []
     for stem, fig in figures.items():
         for fmt in FIGURE_FORMATS:
@@ -336,10 +338,23 @@ def load_result(folder: Path) -> Result:
         If the folder is not a saved run (missing or malformed files).
     """
     folder = Path(folder)
+    if not folder.is_dir():
+        raise ConfigError(f"{folder}: no such folder")
     if not (folder / SCENARIO_FILE).is_file():
         raise ConfigError(f"{folder}: not a saved run (no {SCENARIO_FILE})")
-    data = yaml.safe_load((folder / SCENARIO_FILE).read_text(encoding="utf-8"))
-    scenario = scenario_from_dict(data)
+    try:
+        return _load_result(folder)
+    except ConfigError:
+        raise
+    except (OSError, ValueError, KeyError, TypeError, IndexError) as exc:
+        raise ConfigError(
+            f"{folder}: not a readable saved run ({type(exc).__name__}: {exc})"
+        ) from None
+
+
+def _load_result(folder: Path) -> Result:
+    """:func:`load_result` once the folder is known to hold a scenario file."""
+    scenario = scenario_from_dict(read_scenario_file(folder / SCENARIO_FILE))
     status = restore_floats(read_json(folder / METRICS_FILE))
     if status.get("termination") == "error":
         raise ConfigError(f"{folder}: the run did not finish ({status.get('message')})")

@@ -40,6 +40,7 @@ from quadmpc.linearize import SUBSYSTEMS
 from quadmpc.params import QuadParams
 
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]*$"
+MAX_PLANT_STEPS = 1e7  # a 2.8 h flight at 1 ms; its log is about 2.6 GB
 _UNITS = {"deg": math.pi / 180, "deg/s": math.pi / 180, "rad": 1.0, "rad/s": 1.0}
 
 
@@ -407,6 +408,12 @@ class QuadrotorScenario(_Model):
 
     @model_validator(mode="after")
     def _check_parts(self) -> QuadrotorScenario:
+        steps = self.duration / self.plant.dt
+        if steps > MAX_PLANT_STEPS:
+            raise ValueError(
+                f"duration: {self.duration:g} s at plant.dt = {self.plant.dt:g} s is {steps:.3g} "
+                f"plant steps; at most {MAX_PLANT_STEPS:.0e} (the log takes ~260 bytes a step)"
+            )
         self.plant_params()
         self.make_reference()
         self.make_disturbances()
