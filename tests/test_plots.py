@@ -84,7 +84,7 @@ def test_disturbances_true_against_estimated(runs):
     ax_z = _axis(fig, "z accel. (m/s²)")
     np.testing.assert_array_equal(_line(ax_z, "estimated").get_ydata(), res.d_est[:, 2])
     np.testing.assert_array_equal(_line(ax_z, "true").get_ydata(), res.d_true[:, 2])
-    for ylabel in ("φ accel. (rad/s²)", "θ accel. (rad/s²)", "ψ accel. (rad/s²)"):
+    for ylabel in ("roll accel. αx (rad/s²)", "pitch accel. αy (rad/s²)", "yaw accel. αz (rad/s²)"):
         assert len(_axis(fig, ylabel).get_lines()) == 2
     # x and y are not estimated by the thesis' four ESOs: only the true value is drawn.
     for ylabel in ("x accel. (m/s²)", "y accel. (m/s²)"):

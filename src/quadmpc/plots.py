@@ -53,9 +53,9 @@ _DISTURBANCE_LABELS = {
     "ax": "x accel. (m/s²)",
     "ay": "y accel. (m/s²)",
     "az": "z accel. (m/s²)",
-    "alpha_x": "φ accel. (rad/s²)",
-    "alpha_y": "θ accel. (rad/s²)",
-    "alpha_z": "ψ accel. (rad/s²)",
+    "alpha_x": "roll accel. αx (rad/s²)",
+    "alpha_y": "pitch accel. αy (rad/s²)",
+    "alpha_z": "yaw accel. αz (rad/s²)",
 }
 
 
@@ -70,7 +70,7 @@ def _label(label: str, what: str) -> str:
 
 def _title(fig: Figure, what: str, runs: Mapping[str, SimResult]) -> None:
     sc = next(iter(runs.values())).scenario
-    figure = f" (thesis Fig. {sc.figure})" if sc.figure else ""
+    figure = f" (scenario of thesis Fig. {sc.figure})" if sc.figure else ""
     fig.suptitle(f"{what} — {sc.name}{figure}")
 
 
