@@ -143,3 +143,24 @@ def test_plant_mismatch_validated():
         load_scenario("thesis-fig-3.9", {"plant.mismatch": {"mass": 0}})
     with pytest.raises(ConfigError, match="unknown field"):
         load_scenario("thesis-fig-3.9", {"plant.mismatch": {"weight": 9}})
+
+
+def test_yaml_12_floats_and_strict_seed(tmp_path):
+    sc = load_scenario("thesis-fig-3.9", {"vehicle.overrides.mass": 8e0})
+    assert sc.vehicle.params().mass == 8.0
+    from quadmpc.scenario import safe_load_yaml
+
+    assert safe_load_yaml("a: 1e3\nb: -2.5E-2\nc: 1.0e1\nd: 12\ne: 1e\n") == {
+        "a": 1000.0,
+        "b": -0.025,
+        "c": 10.0,
+        "d": 12,
+        "e": "1e",
+    }
+    with pytest.raises(ConfigError, match="seed"):
+        load_scenario("thesis-fig-3.9", {"seed": True})
+
+
+def test_presets_listed_in_natural_order():
+    names = [s["name"] for s in quadmpc.list_scenarios()]
+    assert names.index("thesis-fig-3.6") < names.index("thesis-fig-3.10")

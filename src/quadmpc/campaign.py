@@ -84,6 +84,7 @@ from quadmpc.scenario import (
     format_validation_error,
     load_scenario,
     read_scenario_file,
+    safe_load_yaml,
     scenario_from_dict,
 )
 from quadmpc.sim import Termination, simulate
@@ -611,7 +612,7 @@ def _check_out(out: Path, name: str) -> None:
             f"--out {out}: the folder is not empty and holds no {CAMPAIGN_FILE} "
             "(a campaign resumes only in its own folder)"
         )
-    found = yaml.safe_load(spec.read_text(encoding="utf-8"))
+    found = safe_load_yaml(spec.read_text(encoding="utf-8"))
     if not isinstance(found, dict) or found.get("name") != name:
         other = found.get("name") if isinstance(found, dict) else None
         raise ConfigError(f"--out {out}: holds the campaign {other!r}, not {name!r}")

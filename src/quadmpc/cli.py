@@ -62,6 +62,7 @@ from quadmpc.scenario import (
     QuadrotorScenario,
     list_scenarios,
     load_scenario,
+    safe_load_yaml,
 )
 from quadmpc.sim import simulate
 
@@ -147,7 +148,7 @@ MetricOpt = Annotated[
 
 # -- input -----------------------------------------------------------------------------------
 def parse_overrides(items: Sequence[str], *, what: str = "--set") -> dict[str, Any]:
-    """Parse ``path.to.field=value`` items; values with :func:`yaml.safe_load`."""
+    """Parse ``path.to.field=value`` items; values as YAML (safe loader, ``1e9`` a float)."""
     out: dict[str, Any] = {}
     for item in items:
         path, sep, text = item.partition("=")
@@ -155,7 +156,7 @@ def parse_overrides(items: Sequence[str], *, what: str = "--set") -> dict[str, A
         if not sep or not path:
             raise ConfigError(f"{what} {item!r}: expected path.to.field=value")
         try:
-            out[path] = yaml.safe_load(text)
+            out[path] = safe_load_yaml(text)
         except yaml.YAMLError as exc:
             reason = getattr(exc, "problem", None) or str(exc)
             raise ConfigError(

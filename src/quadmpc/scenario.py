@@ -44,6 +44,23 @@ MAX_PLANT_STEPS = 1e7  # a 2.8 h flight at 1 ms; its log is about 2.6 GB
 _UNITS = {"deg": math.pi / 180, "deg/s": math.pi / 180, "rad": 1.0, "rad/s": 1.0}
 
 
+class _SafeLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, also reading YAML 1.2 floats such as ``1e9`` (YAML 1.1 reads
+    a float without a dot as a string)."""
+
+
+_SafeLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."),
+)
+
+
+def safe_load_yaml(text: str) -> Any:
+    """Parse YAML with the safe loader (no Python object tags), YAML 1.2 floats included."""
+    return yaml.load(text, Loader=_SafeLoader)  # a SafeLoader subclass: no object tags
+
+
 def _quantity(value: Any) -> Any:
     """Turn ``"10 deg"`` / ``"15 deg/s"`` into radians; leave numbers alone."""
     if isinstance(value, str):
@@ -394,7 +411,7 @@ class QuadrotorScenario(_Model):
     figure: str | None = None
     """The thesis figure(s) this scenario reproduces, e.g. ``"4.13"``."""
     duration: PosFloat
-    seed: Annotated[int, Field(ge=0)] = 0
+    seed: Annotated[int, Field(ge=0, strict=True)] = 0
     vehicle: VehicleConfig = Field(default_factory=VehicleConfig)
     plant: PlantConfig = Field(default_factory=PlantConfig)
     controller: ControllerConfig = Field(default_factory=lambda: ControllerConfig(loops={}))
@@ -553,7 +570,7 @@ def read_scenario_file(path: Path) -> dict[str, Any]:
         if suffix == ".toml":
             data = tomllib.loads(text)
         elif suffix in (".yaml", ".yml"):
-            data = yaml.safe_load(text)
+            data = safe_load_yaml(text)
         else:
             raise ConfigError(f"{path}: unknown scenario file type {suffix!r} (use .yaml or .toml)")
     except (yaml.YAMLError, tomllib.TOMLDecodeError) as exc:
@@ -568,9 +585,12 @@ def _preset_dir() -> Any:
 
 
 def list_scenarios() -> list[dict[str, str]]:
-    """The preset scenarios: name, figure and description of each, sorted by name."""
+    """The preset scenarios: name, figure and description of each, in natural name order."""
     out = []
-    for entry in sorted(_preset_dir().iterdir(), key=lambda e: e.name):
+    def natural(entry: Any) -> list[Any]:  # thesis-fig-3.6 before thesis-fig-3.10
+        return [int(p) if p.isdigit() else p for p in re.split(r"(\d+)", entry.name)]
+
+    for entry in sorted(_preset_dir().iterdir(), key=natural):
         if entry.name.endswith((".yaml", ".toml")):
             data = read_scenario_file(Path(str(entry)))
             out.append(
