@@ -17,7 +17,7 @@ import statistics
 import time
 
 import quadmpc
-from quadmpc.dynamics import Quadrotor
+from quadmpc.model.dynamics import Quadrotor
 
 
 def naive_run(scenario: quadmpc.scenario.QuadrotorScenario, d_true) -> float:

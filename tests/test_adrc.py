@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from quadmpc import adrc_examples as ex
-from quadmpc.adrc import LADRC, SecondOrderProcess
+from quadmpc.adrc import experiments as ex
+from quadmpc.adrc.controller import LADRC, SecondOrderProcess
 from quadmpc.errors import NonFiniteError, ParameterError
 
 
@@ -207,7 +207,7 @@ def test_control_law_refuses_a_non_finite_estimate():
 
 
 def test_simulate_loop_resets_a_reused_controller():
-    from quadmpc.adrc_examples import simulate_loop
+    from quadmpc.adrc.experiments import simulate_loop
 
     ctrl = LADRC(1.0, 1.0, 5.0, Ts=0.01)
     kw = {"t_end": 5.0, "r_time": 1.0, "r_amp": 1.0, "d_time": 3.0, "d_amp": 0.5}

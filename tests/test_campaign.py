@@ -12,12 +12,12 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from quadmpc import campaign as cmp
 from quadmpc import cli
 from quadmpc.errors import ConfigError
-from quadmpc.io import load_result
-from quadmpc.scenario import load_scenario
-from quadmpc.sim import simulate
+from quadmpc.io import campaign as cmp
+from quadmpc.io.files import load_result
+from quadmpc.io.scenario import load_scenario
+from quadmpc.simulation.simulator import simulate
 
 EXAMPLE = Path(__file__).parents[1] / "examples" / "campaign-estimators.yaml"
 ENV = {**os.environ, "MPLBACKEND": "Agg", "COLUMNS": "200"}
@@ -426,7 +426,7 @@ def test_dask_starts_its_own_loopback_cluster(tiny, serial_table, tmp_path):
 
 
 def test_an_interrupted_run_is_never_saved_as_done(tmp_path, monkeypatch):
-    from quadmpc.sim import Termination
+    from quadmpc.simulation.simulator import Termination
 
     def cut_short(scenario, **kw):
         result = simulate(scenario, **kw)

@@ -17,9 +17,9 @@ from typer.testing import CliRunner
 
 from quadmpc import cli
 from quadmpc.errors import SimulationError
-from quadmpc.io import load_result
-from quadmpc.scenario import load_scenario
-from quadmpc.sim import simulate
+from quadmpc.io.files import load_result
+from quadmpc.io.scenario import load_scenario
+from quadmpc.simulation.simulator import simulate
 
 ENV = {**os.environ, "MPLBACKEND": "Agg", "COLUMNS": "200"}
 SIX = "[x, y, z, phi, theta, psi]"

@@ -10,7 +10,9 @@ from scipy.integrate import quad
 from scipy.signal import welch
 
 import quadmpc
-from quadmpc.disturbances import (
+from quadmpc.errors import NonFiniteError, ParameterError, ShapeError
+from quadmpc.model.dynamics import DISTURBANCE_NAMES
+from quadmpc.simulation.disturbances import (
     DISTURBANCE_CHANNELS,
     DISTURBANCE_KINDS,
     THESIS_WIND_MEAN,
@@ -23,9 +25,7 @@ from quadmpc.disturbances import (
     Sum,
     make_disturbance,
 )
-from quadmpc.dynamics import DISTURBANCE_NAMES
-from quadmpc.errors import NonFiniteError, ParameterError, ShapeError
-from quadmpc.sim import Termination
+from quadmpc.simulation.simulator import Termination
 
 TAU = np.array([1.0, 0.5, 2.0, 1.0, 1.5, 0.8])
 

@@ -10,7 +10,7 @@ import yaml
 
 from quadmpc.cli import run_ladrc
 from quadmpc.errors import ConfigError
-from quadmpc.io import (
+from quadmpc.io.files import (
     METRICS_FILE,
     atomic_path,
     inside,
@@ -19,8 +19,8 @@ from quadmpc.io import (
     write_failure,
     write_json,
 )
-from quadmpc.scenario import load_scenario
-from quadmpc.sim import SimResult, Termination, simulate
+from quadmpc.io.scenario import load_scenario
+from quadmpc.simulation.simulator import SimResult, Termination, simulate
 
 ARRAYS = ("t", "x", "U", "w", "saturated", "d_true", "d_est", "ref_pos", "ref_yaw")
 

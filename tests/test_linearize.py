@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 
 from quadmpc import QuadParams, Quadrotor, zoh
 from quadmpc.errors import ParameterError, ShapeError
-from quadmpc.linearize import SUBSYSTEMS, subsystem
+from quadmpc.model.linearize import SUBSYSTEMS, subsystem
 
 THESIS = Quadrotor(QuadParams.preset("thesis"))
 CF = Quadrotor(QuadParams.preset("crazyflie").replace(drag=(0.01, 0.02, 0.03)))

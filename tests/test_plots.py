@@ -9,9 +9,10 @@ from matplotlib.figure import Figure
 
 from quadmpc.cli import run_ladrc
 from quadmpc.control.loops import input_limits
-from quadmpc.dynamics import Quadrotor
-from quadmpc.io import save_figures
-from quadmpc.plots import (
+from quadmpc.io.files import save_figures
+from quadmpc.io.scenario import load_scenario
+from quadmpc.model.dynamics import Quadrotor
+from quadmpc.simulation.figures import (
     attitude_commands,
     compare_figures,
     plot_disturbances,
@@ -20,8 +21,7 @@ from quadmpc.plots import (
     plot_trajectory,
     run_figures,
 )
-from quadmpc.scenario import load_scenario
-from quadmpc.sim import simulate
+from quadmpc.simulation.simulator import simulate
 
 
 @pytest.fixture(scope="module")
@@ -132,7 +132,7 @@ def test_importing_plots_leaves_pyplot_and_the_backend_alone():
     # Read the raw rcParams entry: matplotlib.get_backend() itself imports pyplot.
     code = (
         "import matplotlib, sys; raw = lambda: dict.__getitem__(matplotlib.rcParams, 'backend'); "
-        "before = raw(); import quadmpc.plots; "
+        "before = raw(); import quadmpc.simulation.figures; "
         "print('matplotlib.pyplot' in sys.modules, raw() == before)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from quadmpc.errors import NonFiniteError, ParameterError, ShapeError
-from quadmpc.reference import (
+from quadmpc.references import (
     REFERENCE_KINDS,
     Circle,
     FigureEight,

@@ -7,7 +7,7 @@ import pytest
 
 import quadmpc
 from quadmpc.errors import ConfigError
-from quadmpc.scenario import load_scenario, scenario_from_dict
+from quadmpc.io.scenario import load_scenario, scenario_from_dict
 
 
 def test_presets_load_and_are_described():
@@ -148,7 +148,7 @@ def test_plant_mismatch_validated():
 def test_yaml_12_floats_and_strict_seed(tmp_path):
     sc = load_scenario("thesis-fig-3.9", {"vehicle.overrides.mass": 8e0})
     assert sc.vehicle.params().mass == 8.0
-    from quadmpc.scenario import safe_load_yaml
+    from quadmpc.io.scenario import safe_load_yaml
 
     assert safe_load_yaml("a: 1e3\nb: -2.5E-2\nc: 1.0e1\nd: 12\ne: 1e\n") == {
         "a": 1000.0,

@@ -7,8 +7,8 @@ import pytest
 
 import quadmpc
 from quadmpc.control.loops import input_limits
-from quadmpc.dynamics import Quadrotor
-from quadmpc.sim import Termination
+from quadmpc.model.dynamics import Quadrotor
+from quadmpc.simulation.simulator import Termination
 
 QUAD_PRESETS = [s["name"] for s in quadmpc.list_scenarios() if s["name"] != "ladrc-robustness"]
 QUAD_PRESETS = [n for n in QUAD_PRESETS if quadmpc.load_scenario(n).kind == "quadrotor"]

@@ -6,11 +6,11 @@ The public names are re-exported here; see README.md for a tour.
 from typing import Any
 
 from quadmpc.control import build_controller
-from quadmpc.dynamics import Quadrotor
-from quadmpc.linearize import zoh
-from quadmpc.params import QuadParams
-from quadmpc.scenario import list_scenarios, load_scenario
-from quadmpc.sim import SimResult, simulate
+from quadmpc.io.scenario import list_scenarios, load_scenario
+from quadmpc.model.dynamics import Quadrotor
+from quadmpc.model.linearize import zoh
+from quadmpc.model.params import QuadParams
+from quadmpc.simulation.simulator import SimResult, simulate
 
 __version__ = "0.1.0"
 
@@ -18,7 +18,7 @@ __version__ = "0.1.0"
 def __getattr__(name: str) -> Any:
     # The campaign machinery (process pools, Dask, result tables) loads on first use only.
     if name in ("load_campaign", "run_campaign"):
-        from quadmpc import campaign
+        from quadmpc.io import campaign
 
         return getattr(campaign, name)
     raise AttributeError(f"module 'quadmpc' has no attribute {name!r}")

@@ -41,9 +41,9 @@ from rich.progress import (
 )
 from rich.table import Table
 
-from quadmpc.campaign import EXECUTORS, load_campaign, run_campaign, summarize
 from quadmpc.errors import ConfigError, ParameterError, QuadmpcError
-from quadmpc.io import (
+from quadmpc.io.campaign import EXECUTORS, load_campaign, run_campaign, summarize
+from quadmpc.io.files import (
     METRICS_FILE,
     LadrcResult,
     Result,
@@ -55,8 +55,7 @@ from quadmpc.io import (
     write_failure,
     write_json,
 )
-from quadmpc.plots import compare_figures, run_figures
-from quadmpc.scenario import (
+from quadmpc.io.scenario import (
     NAME_PATTERN,
     LadrcScenario,
     QuadrotorScenario,
@@ -64,7 +63,8 @@ from quadmpc.scenario import (
     load_scenario,
     safe_load_yaml,
 )
-from quadmpc.sim import simulate
+from quadmpc.simulation.figures import compare_figures, run_figures
+from quadmpc.simulation.simulator import simulate
 
 RUNS_DIR = Path("runs")
 COMPARE_FILE = "compare.json"

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from quadmpc.errors import NonFiniteError, ObservabilityError, ParameterError, ShapeError
 from quadmpc.estimation import DisturbanceObserver
-from quadmpc.linearize import zoh
+from quadmpc.model.linearize import zoh
 
 
 def _run(obs: DisturbanceObserver, A, B, C, E, d, steps: int, rng) -> np.ndarray:

@@ -16,7 +16,7 @@ from quadmpc.estimation import (
     settling_time_pole,
     thesis_quadrotor_esos,
 )
-from quadmpc.params import QuadParams
+from quadmpc.model.params import QuadParams
 
 # A common root of multiplicity m moves by about (rounding error)^(1/m) when the matrix is
 # perturbed at machine precision: (1e-16)^(1/3) ≈ 5e-7 relative for the triple pole, so the

@@ -11,9 +11,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from quadmpc.dynamics import Quadrotor
-from quadmpc.linearize import subsystem
-from quadmpc.params import QuadParams
+from quadmpc.model.dynamics import Quadrotor
+from quadmpc.model.linearize import subsystem
+from quadmpc.model.params import QuadParams
 
 DEG = np.pi / 180.0
 

@@ -13,9 +13,9 @@ from quadmpc.control.architectures import (
     SISOController,
     build_controller_from_config,
 )
-from quadmpc.dynamics import Quadrotor
 from quadmpc.errors import ConfigError
-from quadmpc.scenario import QuadrotorScenario
+from quadmpc.io.scenario import QuadrotorScenario
+from quadmpc.model.dynamics import Quadrotor
 
 
 def build_controller(scenario: QuadrotorScenario) -> QuadController:

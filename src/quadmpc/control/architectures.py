@@ -31,9 +31,9 @@ import numpy as np
 
 from quadmpc.control.estimators import make_estimator
 from quadmpc.control.loops import MPCLoop
-from quadmpc.dynamics import INPUT_NAMES, Quadrotor
-from quadmpc.reference import Reference, ReferenceSample
-from quadmpc.scenario import ControllerConfig
+from quadmpc.io.scenario import ControllerConfig
+from quadmpc.model.dynamics import INPUT_NAMES, Quadrotor
+from quadmpc.references import Reference, ReferenceSample
 
 
 @dataclass(frozen=True)

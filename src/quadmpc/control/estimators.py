@@ -27,15 +27,15 @@ import numpy as np
 import scipy.linalg
 
 from quadmpc.control.loops import MPCLoop, Schedule
-from quadmpc.dynamics import DISTURBANCE_NAMES, STATE_NAMES, Quadrotor
 from quadmpc.estimation import (
     DiscreteESO,
     DiscreteLuenberger,
     DisturbanceObserver,
     settling_time_pole,
 )
-from quadmpc.linearize import subsystem
-from quadmpc.scenario import EstimatorConfig
+from quadmpc.io.scenario import EstimatorConfig
+from quadmpc.model.dynamics import DISTURBANCE_NAMES, STATE_NAMES, Quadrotor
+from quadmpc.model.linearize import subsystem
 
 # channel → (measured state, disturbance acceleration it estimates, states it disturbs)
 _CHANNELS = {

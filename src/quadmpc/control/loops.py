@@ -15,10 +15,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
-from quadmpc.dynamics import INPUT_NAMES, ROTOR_NAMES, STATE_NAMES, Quadrotor
-from quadmpc.linearize import Subsystem, subsystem
+from quadmpc.io.scenario import LOOP_OUTPUTS, LOOP_SUBSYSTEM, LoopConfig
+from quadmpc.model.dynamics import INPUT_NAMES, ROTOR_NAMES, STATE_NAMES, Quadrotor
+from quadmpc.model.linearize import Subsystem, subsystem
 from quadmpc.mpc import LinearMPC, MPCSolution
-from quadmpc.scenario import LOOP_OUTPUTS, LOOP_SUBSYSTEM, LoopConfig
 
 _TICK_EPS = 1e-9
 

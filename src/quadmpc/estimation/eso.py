@@ -39,8 +39,8 @@ from quadmpc.estimation._observer import (
     pole_array,
     real_polynomial,
 )
-from quadmpc.linearize import zoh
-from quadmpc.params import QuadParams
+from quadmpc.model.linearize import zoh
+from quadmpc.model.params import QuadParams
 
 # Thesis 4.22: a critically damped double pole at −6/T_r settles to 2 % in about T_r.
 _SETTLING_FACTOR = 6.0

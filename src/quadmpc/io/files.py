@@ -36,12 +36,10 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from quadmpc.adrc import SecondOrderProcess
-from quadmpc.adrc_examples import LoopResult
-from quadmpc.dynamics import DISTURBANCE_NAMES, INPUT_NAMES, ROTOR_NAMES, STATE_NAMES
+from quadmpc.adrc.controller import SecondOrderProcess
+from quadmpc.adrc.experiments import LoopResult
 from quadmpc.errors import ConfigError
-from quadmpc.linearize import SUBSYSTEMS
-from quadmpc.scenario import (
+from quadmpc.io.scenario import (
     LOOP_OUTPUTS,
     LOOP_SUBSYSTEM,
     LadrcScenario,
@@ -49,7 +47,9 @@ from quadmpc.scenario import (
     read_scenario_file,
     scenario_from_dict,
 )
-from quadmpc.sim import SimResult, Termination
+from quadmpc.model.dynamics import DISTURBANCE_NAMES, INPUT_NAMES, ROTOR_NAMES, STATE_NAMES
+from quadmpc.model.linearize import SUBSYSTEMS
+from quadmpc.simulation.simulator import SimResult, Termination
 
 SCENARIO_FILE = "scenario.yaml"
 TIMESERIES_FILE = "timeseries.parquet"

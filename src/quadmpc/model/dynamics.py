@@ -23,7 +23,7 @@ import numpy as np
 
 from quadmpc._validate import as_array, positive
 from quadmpc.errors import ParameterError
-from quadmpc.params import QuadParams
+from quadmpc.model.params import QuadParams
 
 STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "p", "q", "r")
 ROTOR_NAMES = ("w1", "w2", "w3", "w4")
@@ -326,7 +326,7 @@ class Quadrotor:
 
     def linearize(self, x0: object, w0: object) -> tuple[np.ndarray, np.ndarray]:
         """Continuous Jacobians ``(A, B) = (∂f/∂x, ∂f/∂w)`` at ``(x0, w0)`` (analytic)."""
-        from quadmpc.linearize import jacobians
+        from quadmpc.model.linearize import jacobians
 
         A, B_U = jacobians(self.params, as_array(x0, "x0", (NX,)), self.unmix(w0))
         return A, B_U @ self.M

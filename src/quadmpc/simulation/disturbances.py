@@ -51,8 +51,8 @@ import numpy as np
 from scipy.linalg import block_diag, expm, solve_continuous_lyapunov
 
 from quadmpc._validate import as_array, build_kind, positive
-from quadmpc.dynamics import DISTURBANCE_NAMES, ND
 from quadmpc.errors import ParameterError, ShapeError
+from quadmpc.model.dynamics import DISTURBANCE_NAMES, ND
 
 DISTURBANCE_CHANNELS: tuple[str, ...] = DISTURBANCE_NAMES
 """Channel names: ``("ax", "ay", "az", "alpha_x", "alpha_y", "alpha_z")``."""

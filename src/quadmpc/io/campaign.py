@@ -68,7 +68,7 @@ from pydantic import (
 )
 
 from quadmpc.errors import ConfigError
-from quadmpc.io import (
+from quadmpc.io.files import (
     inside,
     read_json,
     restore_floats,
@@ -78,7 +78,7 @@ from quadmpc.io import (
     write_table,
     write_text,
 )
-from quadmpc.scenario import (
+from quadmpc.io.scenario import (
     NAME_PATTERN,
     QuadrotorScenario,
     format_validation_error,
@@ -87,7 +87,7 @@ from quadmpc.scenario import (
     safe_load_yaml,
     scenario_from_dict,
 )
-from quadmpc.sim import Termination, simulate
+from quadmpc.simulation.simulator import Termination, simulate
 
 CAMPAIGN_FILE = "campaign.yaml"
 RESULTS_DIR = "results"
@@ -108,7 +108,7 @@ DEFAULT_METRICS = (
     "real_time_factor",
 )
 #: A run's outcome besides its metrics: own columns of the table, never taken as metrics
-#: (``termination``, ``message`` and ``wall_time`` are also in :mod:`quadmpc.metrics`).
+#: (``termination``, ``message`` and ``wall_time`` are also in :mod:`quadmpc.simulation.metrics`).
 _OUTCOME = ("termination", "message", "wall_time")
 _STATS = ("count", "mean", "std", "min", "max")
 _HASH_CHARS = 10

@@ -29,7 +29,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from quadmpc._validate import positive
-from quadmpc.adrc import LADRC, SecondOrderProcess
+from quadmpc.adrc.controller import LADRC, SecondOrderProcess
 from quadmpc.errors import ParameterError
 
 Parameter = Literal["K", "D", "T"]

@@ -34,10 +34,10 @@ from pydantic import (
     model_validator,
 )
 
-from quadmpc.dynamics import STATE_NAMES
 from quadmpc.errors import ConfigError, ParameterError
-from quadmpc.linearize import SUBSYSTEMS
-from quadmpc.params import QuadParams
+from quadmpc.model.dynamics import STATE_NAMES
+from quadmpc.model.linearize import SUBSYSTEMS
+from quadmpc.model.params import QuadParams
 
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]*$"
 MAX_PLANT_STEPS = 1e7  # a 2.8 h flight at 1 ms; its log is about 2.6 GB
@@ -416,9 +416,9 @@ class QuadrotorScenario(_Model):
     plant: PlantConfig = Field(default_factory=PlantConfig)
     controller: ControllerConfig = Field(default_factory=lambda: ControllerConfig(loops={}))
     reference: dict[str, Any]
-    """``kind`` plus that kind's parameters (see :mod:`quadmpc.reference`)."""
+    """``kind`` plus that kind's parameters (see :mod:`quadmpc.references`)."""
     disturbances: list[dict[str, Any]] = Field(default_factory=list)
-    """Each ``kind`` plus parameters (see :mod:`quadmpc.disturbances`)."""
+    """Each ``kind`` plus parameters (see :mod:`quadmpc.simulation.disturbances`)."""
     initial: InitialConfig = Field(default_factory=InitialConfig)
     faults: list[MotorFault] = Field(default_factory=list)
     """Motor faults of the plant (the controllers are not told)."""
@@ -444,7 +444,7 @@ class QuadrotorScenario(_Model):
     def _check_input_bounds(self) -> None:
         """Input bounds must leave room inside the vehicle's physical limits."""
         from quadmpc.control.loops import input_limits
-        from quadmpc.dynamics import Quadrotor
+        from quadmpc.model.dynamics import Quadrotor
 
         limits = input_limits(Quadrotor(self.vehicle.params()))
         for loop, cfg in self.controller.loops.items():
@@ -457,7 +457,7 @@ class QuadrotorScenario(_Model):
 
     def make_reference(self) -> Any:
         """Build the reference object described by ``reference``."""
-        from quadmpc.reference import make_reference
+        from quadmpc.references import make_reference
 
         params = dict(self.reference)
         kind = params.pop("kind", None)
@@ -470,7 +470,7 @@ class QuadrotorScenario(_Model):
 
     def make_disturbances(self) -> list:
         """Build the disturbance objects described by ``disturbances``."""
-        from quadmpc.disturbances import make_disturbance
+        from quadmpc.simulation.disturbances import make_disturbance
 
         out = []
         for i, spec in enumerate(self.disturbances):
@@ -498,7 +498,7 @@ class LadrcScenario(_Model):
     figure: str | None = None
     experiment: Literal["continuous", "discrete", "robustness"]
     params: dict[str, Any] = Field(default_factory=dict)
-    """Keyword arguments of the experiment runner in :mod:`quadmpc.adrc_examples`."""
+    """Keyword arguments of the experiment runner in :mod:`quadmpc.adrc.experiments`."""
     seed: Annotated[int, Field(ge=0)] = 0
 
     @model_validator(mode="after")
@@ -512,8 +512,8 @@ class LadrcScenario(_Model):
         return self
 
     def runner(self) -> Any:
-        """The experiment function of :mod:`quadmpc.adrc_examples` this scenario calls."""
-        from quadmpc import adrc_examples
+        """The experiment function of :mod:`quadmpc.adrc.experiments` this scenario calls."""
+        from quadmpc.adrc import experiments as adrc_examples
 
         return {
             "continuous": adrc_examples.continuous_example,

@@ -19,7 +19,7 @@ from quadmpc._validate import as_array, positive
 from quadmpc.errors import NonFiniteError, ParameterError
 from quadmpc.estimation._observer import Form
 from quadmpc.estimation.eso import ESO, DiscreteESO, settling_time_pole
-from quadmpc.linearize import zoh
+from quadmpc.model.linearize import zoh
 
 
 def _process_matrices(K: float, D: float, T: float) -> tuple[np.ndarray, np.ndarray]:

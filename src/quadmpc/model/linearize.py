@@ -1,6 +1,6 @@
 """Linear models: Jacobians at a trim point, ZOH discretization, decoupled subsystems.
 
-Everything here is derived from the one nonlinear model of :mod:`quadmpc.dynamics`; no
+Everything here is derived from the one nonlinear model of :mod:`quadmpc.model.dynamics`; no
 matrix entry is typed in. The subsystems are the thesis' decoupled models:
 
 * scheme 1 (cascade, 3.3.1): ``"scheme1-outer"`` (3.17) with states ``[x, ẋ, y, ẏ, z]``
@@ -27,10 +27,10 @@ import scipy.linalg
 
 from quadmpc._validate import as_array, positive
 from quadmpc.errors import ParameterError, ShapeError
-from quadmpc.params import QuadParams
+from quadmpc.model.params import QuadParams
 
 if TYPE_CHECKING:
-    from quadmpc.dynamics import Quadrotor
+    from quadmpc.model.dynamics import Quadrotor
 
 
 def jacobians(params: QuadParams, x: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -186,7 +186,7 @@ def subsystem(
     x0, w0 : array_like, optional
         Trim point; hover (:meth:`Quadrotor.hover`) by default.
     """
-    from quadmpc.dynamics import INPUT_NAMES, ROTOR_NAMES, STATE_NAMES
+    from quadmpc.model.dynamics import INPUT_NAMES, ROTOR_NAMES, STATE_NAMES
 
     if name not in SUBSYSTEMS:
         raise ParameterError(f"unknown subsystem {name!r}; known: {', '.join(SUBSYSTEMS)}")

@@ -24,12 +24,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from quadmpc.dynamics import DISTURBANCE_NAMES, STATE_NAMES, Quadrotor
-from quadmpc.linearize import SUBSYSTEMS
-from quadmpc.scenario import LOOP_SUBSYSTEM
+from quadmpc.io.scenario import LOOP_SUBSYSTEM
+from quadmpc.model.dynamics import DISTURBANCE_NAMES, STATE_NAMES, Quadrotor
+from quadmpc.model.linearize import SUBSYSTEMS
 
 if TYPE_CHECKING:
-    from quadmpc.sim import SimResult
+    from quadmpc.simulation.simulator import SimResult
 
 _AXES = ("x", "y", "z")
 

@@ -25,10 +25,16 @@ import numpy as np
 
 from quadmpc._validate import integer_multiple
 from quadmpc.control import QuadController, build_controller
-from quadmpc.dynamics import DISTURBANCE_NAMES, INPUT_NAMES, ROTOR_NAMES, STATE_NAMES, Quadrotor
 from quadmpc.errors import ConfigError, ParameterError
-from quadmpc.params import QuadParams
-from quadmpc.scenario import MotorFault, QuadrotorScenario
+from quadmpc.io.scenario import MotorFault, QuadrotorScenario
+from quadmpc.model.dynamics import (
+    DISTURBANCE_NAMES,
+    INPUT_NAMES,
+    ROTOR_NAMES,
+    STATE_NAMES,
+    Quadrotor,
+)
+from quadmpc.model.params import QuadParams
 
 
 class Termination(StrEnum):
@@ -100,7 +106,7 @@ class SimResult:
     @cached_property
     def metrics(self) -> dict[str, Any]:
         """Figures of merit (see :func:`quadmpc.metrics.compute_metrics`)."""
-        from quadmpc.metrics import compute_metrics
+        from quadmpc.simulation.metrics import compute_metrics
 
         return compute_metrics(self)
 
@@ -167,7 +173,7 @@ def simulate(
     if not isinstance(scenario, QuadrotorScenario):
         raise ConfigError(
             f"simulate: needs a quadrotor scenario, got {type(scenario).__name__} "
-            "(LADRC experiments run with quadmpc.adrc_examples)"
+            "(LADRC experiments run with quadmpc.adrc.experiments)"
         )
     wall0 = time.perf_counter()
     quad = Quadrotor(scenario.plant_params())

@@ -11,7 +11,7 @@ or a mapping ``label → SimResult`` (an overlay; the reference is drawn from th
 * :func:`plot_disturbances` — true vs estimated disturbance accelerations (Figs. 3.15, 4.12);
 * :func:`plot_trajectory` — the 3-D path and its reference (Figs. 3.12, 3.16, 4.13).
 
-The Chapter 4 LADRC figures (4.3/4.4, 4.6/4.7) come from :mod:`quadmpc.adrc_examples`;
+The Chapter 4 LADRC figures (4.3/4.4, 4.6/4.7) come from :mod:`quadmpc.adrc.experiments`;
 :func:`run_figures` and :func:`compare_figures` pick the right set for a result.
 """
 
@@ -24,18 +24,18 @@ from typing import TYPE_CHECKING
 import numpy as np
 from matplotlib.figure import Figure
 
-from quadmpc.adrc_examples import LoopResult, plot_robustness
-from quadmpc.adrc_examples import plot_disturbances as plot_ladrc_disturbances
-from quadmpc.adrc_examples import plot_outputs as plot_ladrc_outputs
+from quadmpc.adrc.experiments import LoopResult, plot_robustness
+from quadmpc.adrc.experiments import plot_disturbances as plot_ladrc_disturbances
+from quadmpc.adrc.experiments import plot_outputs as plot_ladrc_outputs
 from quadmpc.control.loops import input_limits
-from quadmpc.dynamics import DISTURBANCE_NAMES, INPUT_NAMES, ROTOR_NAMES, Quadrotor
-from quadmpc.scenario import LOOP_OUTPUTS
-from quadmpc.sim import SimResult
+from quadmpc.io.scenario import LOOP_OUTPUTS
+from quadmpc.model.dynamics import DISTURBANCE_NAMES, INPUT_NAMES, ROTOR_NAMES, Quadrotor
+from quadmpc.simulation.simulator import SimResult
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
-    from quadmpc.io import Result
+    from quadmpc.io.files import Result
 
 Runs = SimResult | Mapping[str, SimResult]
 

@@ -1,0 +1,1 @@
+"""Files: scenario files and their schema, result folders, campaigns."""
