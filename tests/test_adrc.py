@@ -8,19 +8,23 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
+from quadmpc.adrc import LADRC, SecondOrderProcess
 from quadmpc.adrc import experiments as ex
-from quadmpc.adrc.controller import LADRC, SecondOrderProcess
+from quadmpc.adrc import figures as fx
 from quadmpc.errors import NonFiniteError, ParameterError
+from quadmpc.result import RunResult, Termination
 
 
 @pytest.fixture(scope="module")
-def continuous_run() -> ex.LoopResult:
-    return ex.continuous_example()
+def continuous_run() -> ex.LadrcRun:
+    (run,) = ex.continuous_example().runs
+    return run
 
 
 @pytest.fixture(scope="module", params=["current", "prediction"])
-def discrete_run(request) -> ex.LoopResult:
-    return ex.discrete_example(form=request.param)
+def discrete_run(request) -> ex.LadrcRun:
+    (run,) = ex.discrete_example(form=request.param).runs
+    return run
 
 
 def test_gains_from_settling_time():
@@ -70,7 +74,7 @@ def test_process_disturbance_and_total_disturbance():
     np.testing.assert_allclose(x_ss, [2.0 + 0.4, 0.0], atol=1e-12)
 
 
-def _check_nominal(res: ex.LoopResult, T_r: float = 1.0) -> None:
+def _check_nominal(res: ex.LadrcRun, T_r: float = 1.0) -> None:
     m = res.metrics
     assert m["diverged"] == 0.0
     assert m["settling_time"] <= 1.2 * T_r
@@ -99,7 +103,7 @@ def test_discrete_nominal_loop(discrete_run):
 
 @pytest.mark.parametrize("runner", [ex.continuous_example, ex.discrete_example])
 def test_saturated_actuator_bounded_and_recovers(runner):
-    res = runner(u_min=-2.0, u_max=2.0)
+    (res,) = runner(u_min=-2.0, u_max=2.0).runs
     assert np.all(np.abs(res.u) <= 2.0)
     assert np.mean(np.abs(res.u) == 2.0) > 0.05  # the limit really is active
     m = res.metrics
@@ -132,9 +136,11 @@ def test_observer_fed_applied_input_prevents_windup():
 
 
 def test_robustness_family():
-    results = ex.robustness_family("T", (1.0, 1.5, 0.3), discrete=True)
+    family = ex.robustness_family("T", (1.0, 1.5, 0.3), discrete=True)
+    assert family.termination is Termination.DIVERGED and "T = 0.3" in family.message
+    results = family.runs
     assert [r.name for r in results] == ["T = 1", "T = 1.5", "T = 0.3"]
-    nominal = ex.discrete_example()
+    (nominal,) = ex.discrete_example().runs
     assert results[0].metrics == nominal.metrics
     assert results[1].process.T == 1.5
     assert results[1].metrics["settling_time"] > nominal.metrics["settling_time"]
@@ -160,9 +166,9 @@ def test_loop_metrics_on_known_signal():
 def test_figures(discrete_run):
     results = [discrete_run]
     for fig in (
-        ex.plot_outputs(discrete_run),
-        ex.plot_disturbances(discrete_run),
-        ex.plot_robustness(results),
+        fx.plot_outputs(discrete_run),
+        fx.plot_disturbances(discrete_run),
+        fx.plot_robustness(results),
     ):
         assert isinstance(fig, Figure)
         axes = fig.get_axes()
@@ -216,3 +222,20 @@ def test_simulate_loop_resets_a_reused_controller():
     np.testing.assert_array_equal(first.y, second.y)
     with pytest.raises(ParameterError, match="r_amp"):
         simulate_loop(SecondOrderProcess(), ctrl, **{**kw, "r_amp": 0.0})
+
+
+def test_experiments_follow_the_result_protocol():
+    res = ex.discrete_example(t_end=12.0)
+    assert isinstance(res, RunResult)
+    assert res.termination is Termination.COMPLETED
+    cols = res.columns()
+    assert set(cols) == {"run", *ex.LADRC_COLUMNS}
+    assert set(res.units()) == set(cols)
+    assert len(res.to_pandas()) == res.runs[0].t.size
+    assert set(res.figures()) == {"outputs", "disturbances"}
+    family = ex.robustness_family("K", (1.0, 2.0))
+    assert set(family.figures()) == {"robustness"}
+    assert set(family.metrics) == {"K = 1", "K = 2"}
+    overlay = ex.LadrcResult.overlay({"a": res, "b": family})
+    labels = [line.get_label() for line in overlay["outputs"].axes[0].get_lines()]
+    assert {"a", "b: K = 1", "b: K = 2"} <= set(labels)

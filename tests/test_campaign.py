@@ -15,9 +15,9 @@ from typer.testing import CliRunner
 from quadmpc import cli
 from quadmpc.errors import ConfigError
 from quadmpc.io import campaign as cmp
-from quadmpc.io.files import load_result
-from quadmpc.io.scenario import load_scenario
-from quadmpc.simulation.simulator import simulate
+from quadmpc.io import simulate_scenario as simulate
+from quadmpc.io.files import load_result, load_scenario_of
+from quadmpc.io.scenario import QuadrotorScenario, load_scenario
 
 EXAMPLE = Path(__file__).parents[1] / "examples" / "campaign-estimators.yaml"
 ENV = {**os.environ, "MPLBACKEND": "Agg", "COLUMNS": "200"}
@@ -173,15 +173,11 @@ BAD = [
     ({"name": "a b"}, "name: String should match pattern"),
     ({"seeds": [1, 1]}, "seeds: expected distinct seeds"),
     ({"seeds": {"start": 0}}, "seeds.range.count: Field required"),
-    ({"grid": {"duration": [1.0, 1.0]}}, "grid: duration: values repeat"),
-    ({"set": {"seed": 4}}, "set: seed: the seeds are set by 'seeds'"),
+    ({"grid": {"duration": [1.0, 1.0]}}, "grid.duration: values repeat"),
+    ({"set": {"seed": 4}}, "set.seed: the seeds are set by 'seeds'"),
     ({"variants": {"../up": {}}}, "variants.../up"),
     ({"grid": {"duration": [1.0, 2.0]}, "variants": {"v": {"duration": 3.0}}}, "v.duration"),
     ({"scenario": "missing.yaml"}, "missing.yaml: no such scenario file"),
-    (
-        {"scenario": "thesis-fig-4.3", "duration": None, "set": {}, "variants": {}},
-        "is an LADRC experiment",
-    ),
     (
         {"variants": {"ok": {}, "bad": {"controller.estimator.kind": "kalman"}}},
         "run 'bad, seed 0': controller.estimator.kind: Input should be 'none', 'luenberger'",
@@ -199,6 +195,17 @@ def test_invalid_campaigns_name_the_field_and_the_run(change, message):
     with pytest.raises(ConfigError) as info:
         cmp.campaign_from_dict({**TINY, **change})
     assert message in str(info.value)
+
+
+def test_an_ladrc_experiment_campaign_runs_its_grid(tmp_path):
+    campaign = cmp.campaign_from_dict(
+        {"name": "ladrc", "scenario": "thesis-fig-4.6", "grid": {"params.k_eso": [3.0, 10.0]},
+         "metrics": ["settling_time", "overshoot_pct"]}
+    )  # fmt: skip
+    table = cmp.run_campaign(campaign, tmp_path, executor="serial")
+    assert set(table["termination"]) == {"completed"}
+    fast, slow = table["settling_time"]
+    assert np.isfinite(fast) and np.isfinite(slow) and fast != slow
 
 
 # -- executors -------------------------------------------------------------------------------
@@ -249,7 +256,7 @@ def test_save_runs_keeps_each_full_result(tmp_path):
     table = cmp.run_campaign(campaign, tmp_path, executor="serial")
     saved = load_result(tmp_path / "runs" / run.id)
     assert saved.metrics["rmse_position"] == table["rmse_position"][0]
-    assert saved.scenario.to_dict() == run.scenario
+    assert load_scenario_of(tmp_path / "runs" / run.id).to_dict() == run.scenario
 
 
 # -- resume ----------------------------------------------------------------------------------
@@ -279,12 +286,14 @@ def test_an_interrupted_campaign_resumes_without_loss_or_duplicates(
 
 
 def test_a_failing_run_is_recorded_and_retried_only_on_request(tiny, tmp_path, monkeypatch):
-    def flaky(scenario):
+    real_run = QuadrotorScenario.run
+
+    def flaky(scenario, progress=None):
         if scenario.seed == 1 and scenario.controller.estimator.kind == "eso":
             raise RuntimeError("solver on fire")
-        return simulate(scenario)
+        return real_run(scenario, progress)
 
-    monkeypatch.setattr(cmp, "simulate", flaky)
+    monkeypatch.setattr(QuadrotorScenario, "run", flaky)
     table = cmp.run_campaign(tiny, tmp_path, executor="serial")
     bad = table[table["termination"] == "error"]
     assert list(bad["id"]) == [tiny.runs()[3].id]
@@ -296,7 +305,7 @@ def test_a_failing_run_is_recorded_and_retried_only_on_request(tiny, tmp_path, m
 
     spy = Spy()
     monkeypatch.setattr(cmp, "execute_run", spy)
-    monkeypatch.setattr(cmp, "simulate", simulate)
+    monkeypatch.setattr(QuadrotorScenario, "run", real_run)
     assert cmp.run_campaign(tiny, tmp_path, executor="serial")["termination"].iloc[3] == "error"
     assert spy.calls == 0
     before = _mtimes(tmp_path)
@@ -426,18 +435,20 @@ def test_dask_starts_its_own_loopback_cluster(tiny, serial_table, tmp_path):
 
 
 def test_an_interrupted_run_is_never_saved_as_done(tmp_path, monkeypatch):
-    from quadmpc.simulation.simulator import Termination
+    from quadmpc.result import Termination
 
-    def cut_short(scenario, **kw):
-        result = simulate(scenario, **kw)
+    real_run = QuadrotorScenario.run
+
+    def cut_short(scenario, progress=None):
+        result = real_run(scenario, progress)
         result.termination = Termination.INTERRUPTED  # as if Ctrl-C hit mid-run
         return result
 
-    monkeypatch.setattr(cmp, "simulate", cut_short)
+    monkeypatch.setattr(QuadrotorScenario, "run", cut_short)
     out = tmp_path / "out"
     with pytest.raises(KeyboardInterrupt):
         cmp.run_campaign(cmp.campaign_from_dict(TINY), out, executor="serial")
     assert not list((out / "results").glob("*.json"))  # nothing recorded as finished
-    monkeypatch.setattr(cmp, "simulate", simulate)
+    monkeypatch.setattr(QuadrotorScenario, "run", real_run)
     table = cmp.run_campaign(cmp.campaign_from_dict(TINY), out, executor="serial")
     assert len(table) == 4 and set(table["termination"]) == {"completed"}

@@ -17,9 +17,9 @@ from typer.testing import CliRunner
 
 from quadmpc import cli
 from quadmpc.errors import SimulationError
-from quadmpc.io.files import load_result
-from quadmpc.io.scenario import load_scenario
-from quadmpc.simulation.simulator import simulate
+from quadmpc.io import simulate_scenario as simulate
+from quadmpc.io.files import load_result, load_scenario_of
+from quadmpc.io.scenario import QuadrotorScenario, load_scenario
 
 ENV = {**os.environ, "MPLBACKEND": "Agg", "COLUMNS": "200"}
 SIX = "[x, y, z, phi, theta, psi]"
@@ -76,7 +76,7 @@ def test_run_writes_every_file(main_job):
 def test_run_time_series_reloads_to_the_same_arrays(main_job):
     saved = load_result(main_job)
     again = simulate(load_scenario(main_job / "scenario.yaml"))
-    assert saved.scenario.duration == 2.0 and len(saved.t) == 2001
+    assert load_scenario_of(main_job).duration == 2.0 and len(saved.t) == 2001
     for name in ("t", "x", "U", "w", "d_true", "d_est", "ref_pos"):
         np.testing.assert_array_equal(getattr(saved, name), getattr(again, name), err_msg=name)
     csv = pd.read_csv(main_job / "timeseries.csv")
@@ -115,19 +115,23 @@ def test_compare_prints_one_row_per_variant(tmp_path):
     assert list(rows) == ["none", "eso6"]
     header = next(ln for ln in proc.stdout.splitlines() if "variant" in ln)
     column = [c.strip() for c in header.strip("┃").split("┃")].index("rmse_x") - 1
-    for label in rows:
-        saved = load_result(out / label)
-        assert saved.scenario.seed == 1
-        assert rows[label][column] == f"{saved.metrics['rmse_x']:.4g}"
-    assert load_result(out / "eso6").scenario.controller.estimator.channels == (
-        "x", "y", "z", "phi", "theta", "psi",
-    )  # fmt: skip
     summary = json.loads((out / "compare.json").read_text())
     assert [v["label"] for v in summary["variants"]] == ["none", "eso6"]
+    folders = {v["label"]: out / v["folder"] for v in summary["variants"]}
+    for label in rows:
+        saved = load_result(folders[label])
+        assert load_scenario_of(folders[label]).seed == 1
+        assert rows[label][column] == f"{saved.metrics['rmse_x']:.4g}"
+    assert load_scenario_of(folders["eso6"]).controller.estimator.channels == (
+        "x", "y", "z", "phi", "theta", "psi",
+    )  # fmt: skip
+    # A comparison is a one-seed campaign: its table is there too.
+    table = pd.read_parquet(out / "results.parquet")
+    assert list(table["variant"]) == ["none", "eso6"] and set(table["seed"]) == {1}
     # Estimating x and y as well removes most of the wind's tracking error.
     assert (
-        load_result(out / "eso6").metrics["rmse_x"]
-        < 0.7 * load_result(out / "none").metrics["rmse_x"]
+        load_result(folders["eso6"]).metrics["rmse_x"]
+        < 0.7 * load_result(folders["none"]).metrics["rmse_x"]
     )
 
 
@@ -265,11 +269,11 @@ def test_an_error_while_saving_leaves_no_partial_file(tmp_path, monkeypatch):
     ("error", "code"), [(SimulationError("solver exploded"), 1), (KeyboardInterrupt(), 130)]
 )
 def test_an_error_during_the_simulation_is_recorded(tmp_path, monkeypatch, error, code):
-    def failing(scenario, *, progress):
+    def failing(self, progress=None):
         progress(0.5)
         raise error
 
-    monkeypatch.setattr(cli, "simulate", failing)
+    monkeypatch.setattr(QuadrotorScenario, "run", failing)
     out = tmp_path / "run"
     result = CliRunner().invoke(cli.app, ["run", "thesis-fig-4.13", "--out", str(out)])
     assert result.exit_code == code

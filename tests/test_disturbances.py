@@ -451,7 +451,7 @@ def test_dryden_in_a_scenario_closed_loop():
         "thesis-fig-4.13",
         {"duration": 3.0, "disturbances": [{"kind": "dryden", "wind_speed_20ft": 5.0}]},
     )
-    r = quadmpc.simulate(scenario)
+    r = quadmpc.simulate_scenario(scenario)
     assert r.termination == Termination.COMPLETED
     assert np.all(np.isfinite(r.x))
     assert 0.2 < r.d_true[:, 0].mean() < 0.8 and np.all(r.d_true[:, 3:] == 0)

@@ -8,8 +8,8 @@ import pandas as pd
 import pytest
 import yaml
 
-from quadmpc.cli import run_ladrc
 from quadmpc.errors import ConfigError
+from quadmpc.io import simulate_scenario
 from quadmpc.io.files import (
     METRICS_FILE,
     atomic_path,
@@ -20,18 +20,21 @@ from quadmpc.io.files import (
     write_json,
 )
 from quadmpc.io.scenario import load_scenario
-from quadmpc.simulation.simulator import SimResult, Termination, simulate
+from quadmpc.result import Termination
+from quadmpc.simulation import SimResult
+
+SCENARIO = load_scenario("thesis-fig-4.13", duration=2)
 
 ARRAYS = ("t", "x", "U", "w", "saturated", "d_true", "d_est", "ref_pos", "ref_yaw")
 
 
 @pytest.fixture(scope="module")
 def result() -> SimResult:
-    return simulate(load_scenario("thesis-fig-4.13", duration=2))
+    return simulate_scenario(SCENARIO)
 
 
 def test_round_trip_rebuilds_the_same_arrays(result, tmp_path):
-    written = save_result(result, tmp_path, csv=True)
+    written = save_result(result, tmp_path, scenario=SCENARIO, csv=True)
     names = [p.name for p in written]
     assert names == [
         "scenario.yaml",
@@ -49,7 +52,8 @@ def test_round_trip_rebuilds_the_same_arrays(result, tmp_path):
     for loop, log in result.loops.items():
         for key, arr in log.items():
             np.testing.assert_array_equal(back.loops[loop][key], arr, err_msg=f"{loop}.{key}")
-    assert back.scenario == result.scenario
+    assert back.loop_info == result.loop_info and back.params == result.params
+    assert back.name == result.name and back.meta == result.meta
     assert back.metrics == result.metrics
     assert back.termination is Termination.COMPLETED
     # The CSV holds the same numbers; NaN where a channel is not estimated (x, y here).
@@ -59,9 +63,9 @@ def test_round_trip_rebuilds_the_same_arrays(result, tmp_path):
 
 
 def test_saved_scenario_is_the_resolved_one(result, tmp_path):
-    save_result(result, tmp_path)
+    save_result(result, tmp_path, scenario=SCENARIO)
     again = load_scenario(tmp_path / "scenario.yaml")
-    assert again == result.scenario
+    assert again == SCENARIO
     data = yaml.safe_load((tmp_path / "scenario.yaml").read_text())
     assert data["controller"]["loops"]["x"]["N"] == 30  # defaults are written out
     assert math.isclose(
@@ -84,7 +88,9 @@ def test_metrics_json_is_strict_and_says_why(result, tmp_path):
 
 
 def test_a_run_that_stops_early_keeps_its_partial_series(tmp_path):
-    res = simulate(load_scenario("thesis-fig-4.13", duration=2, plant__max_tilt="0.05 deg"))
+    res = simulate_scenario(
+        load_scenario("thesis-fig-4.13", duration=2, plant__max_tilt="0.05 deg")
+    )
     assert res.termination is Termination.DIVERGED
     save_result(res, tmp_path)
     record = json.loads((tmp_path / METRICS_FILE).read_text())
@@ -96,7 +102,7 @@ def test_a_run_that_stops_early_keeps_its_partial_series(tmp_path):
 
 
 def test_failure_record_and_show_refuses_it(result, tmp_path):
-    write_failure(tmp_path, result.scenario, OSError("disk full"), stage="saving")
+    write_failure(tmp_path, SCENARIO, OSError("disk full"), stage="saving")
     record = json.loads((tmp_path / METRICS_FILE).read_text())
     assert record["termination"] == "error"
     assert record["message"] == "stopped during saving: OSError: disk full"
@@ -135,7 +141,7 @@ def test_inside_refuses_a_symlink_out(tmp_path):
 
 
 def test_ladrc_round_trip(tmp_path):
-    res = run_ladrc(load_scenario("thesis-fig-4.6", overrides={"params.t_end": 12.0}))
+    res = simulate_scenario(load_scenario("thesis-fig-4.6", overrides={"params.t_end": 12.0}))
     assert len(res.runs) == 1
     save_result(res, tmp_path)
     back = load_result(tmp_path)

@@ -7,21 +7,21 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from quadmpc.cli import run_ladrc
-from quadmpc.control.loops import input_limits
+from quadmpc.control import input_limits
+from quadmpc.io import simulate_scenario
 from quadmpc.io.files import save_figures
 from quadmpc.io.scenario import load_scenario
-from quadmpc.model.dynamics import Quadrotor
+from quadmpc.model import Quadrotor
+from quadmpc.simulation import SimResult
 from quadmpc.simulation.figures import (
     attitude_commands,
-    compare_figures,
     plot_disturbances,
     plot_inputs,
     plot_positions,
     plot_trajectory,
-    run_figures,
 )
-from quadmpc.simulation.simulator import simulate
+
+simulate = simulate_scenario
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +59,7 @@ def test_attitude_commands_come_from_the_loops(runs):
     res = runs["eso"]
     cmd = attitude_commands(res)
     # A logged reference is the target of the first predicted step, t + Ts.
-    Ts = res.scenario.controller.loops["theta"].Ts
+    Ts = res.loop_info["theta"].Ts
     np.testing.assert_array_equal(cmd["theta"][0], res.loops["theta"]["t"] + Ts)
     np.testing.assert_array_equal(cmd["theta"][1], res.loops["theta"]["ref"][:, 0])
     assert set(cmd) == {"phi", "theta", "psi"}
@@ -99,7 +99,7 @@ def test_trajectory_is_3d(runs):
 
 
 def test_overlay_has_one_line_per_variant(runs):
-    figs = compare_figures(runs)
+    figs = SimResult.overlay(runs)
     assert set(figs) == {"positions", "angles", "inputs", "disturbances", "trajectory"}
     ax_x = figs["positions"].axes[0]
     assert [ln.get_label() for ln in ax_x.get_lines()] == ["reference", "eso", "none"]
@@ -109,12 +109,12 @@ def test_overlay_has_one_line_per_variant(runs):
 
 
 def test_ladrc_figures(tmp_path):
-    single = run_ladrc(load_scenario("thesis-fig-4.6", overrides={"params.t_end": 12.0}))
-    assert set(run_figures(single)) == {"outputs", "disturbances"}
-    family = run_ladrc(load_scenario("ladrc-robustness", overrides={"params.discrete": True}))
-    (fig,) = run_figures(family).values()
+    single = simulate(load_scenario("thesis-fig-4.6", overrides={"params.t_end": 12.0}))
+    assert set(single.figures()) == {"outputs", "disturbances"}
+    family = simulate(load_scenario("ladrc-robustness", overrides={"params.discrete": True}))
+    (fig,) = family.figures().values()
     assert len(fig.axes[0].get_lines()) == 1 + len(family.runs)
-    overlay = compare_figures({"a": single, "b": single})["outputs"]
+    overlay = type(single).overlay({"a": single, "b": single})["outputs"]
     assert [ln.get_label() for ln in overlay.axes[0].get_lines()][1:] == ["a", "b"]
 
 

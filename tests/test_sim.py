@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 import quadmpc
-from quadmpc.control.loops import input_limits
+from quadmpc.control import input_limits
+from quadmpc.errors import TimingError
 from quadmpc.model.dynamics import Quadrotor
-from quadmpc.simulation.simulator import Termination
+from quadmpc.result import Termination
 
 QUAD_PRESETS = [s["name"] for s in quadmpc.list_scenarios() if s["name"] != "ladrc-robustness"]
 QUAD_PRESETS = [n for n in QUAD_PRESETS if quadmpc.load_scenario(n).kind == "quadrotor"]
@@ -16,8 +17,13 @@ ALL_AXES = ["x", "y", "z", "phi", "theta", "psi"]
 
 
 @pytest.fixture(scope="module")
-def preset_runs():
-    return {name: quadmpc.simulate(quadmpc.load_scenario(name)) for name in QUAD_PRESETS}
+def preset_scenarios():
+    return {name: quadmpc.load_scenario(name) for name in QUAD_PRESETS}
+
+
+@pytest.fixture(scope="module")
+def preset_runs(preset_scenarios):
+    return {name: quadmpc.simulate_scenario(sc) for name, sc in preset_scenarios.items()}
 
 
 def test_every_thesis_figure_has_a_preset():
@@ -28,11 +34,11 @@ def test_every_thesis_figure_has_a_preset():
 
 
 @pytest.mark.parametrize("name", QUAD_PRESETS)
-def test_preset_runs_within_bounds(preset_runs, name):
-    r = preset_runs[name]
+def test_preset_runs_within_bounds(preset_scenarios, preset_runs, name):
+    r, sc = preset_runs[name], preset_scenarios[name]
     m = r.metrics
     assert r.termination is Termination.COMPLETED, r.message
-    assert r.t[-1] == pytest.approx(r.scenario.duration)
+    assert r.t[-1] == pytest.approx(sc.duration)
     # Rotor commands never leave their limits; body inputs stay inside the vehicle authority.
     p = r.params
     assert np.all(r.w >= p.w_min - 1e-12) and np.all(r.w <= p.w_max + 1e-12)
@@ -43,15 +49,15 @@ def test_preset_runs_within_bounds(preset_runs, name):
         assert np.all(r.U[:, i] >= lo - 1e-9) and np.all(r.U[:, i] <= hi + 1e-9)
     violations = {k: v for k, v in m.items() if k.startswith("violation_")}
     assert violations  # state-bound violations are reported
-    if not r.scenario.disturbances:
+    if not sc.disturbances:
         assert max(violations.values()) == 0.0
         assert m["fallbacks_total"] == 0
 
 
 @pytest.mark.parametrize("name", ["thesis-fig-3.6", "thesis-fig-3.9"])
-def test_step_presets_reach_setpoint(preset_runs, name):
+def test_step_presets_reach_setpoint(preset_scenarios, preset_runs, name):
     r = preset_runs[name]
-    target = np.asarray(r.scenario.reference["target"])
+    target = np.asarray(preset_scenarios[name].reference["target"])
     err = np.abs(r.x[-1, 0:3] - target)
     assert np.all(err < 0.01 * np.abs(target)), err
     m = r.metrics
@@ -72,7 +78,7 @@ def _hold_with_constant_disturbance(arch, estimator, channels=ALL_AXES):
         "controller.estimator.kind": estimator,
         "controller.estimator.channels": channels,
     }
-    r = quadmpc.simulate(quadmpc.load_scenario("thesis-fig-3.9", over))
+    r = quadmpc.simulate_scenario(quadmpc.load_scenario("thesis-fig-3.9", over))
     assert r.termination is Termination.COMPLETED
     tail = r.t > r.t[-1] - 2.0
     pos_err = np.max(np.abs(r.x[tail, 0:3] - [0, 0, 1]), axis=0)
@@ -103,10 +109,10 @@ def test_thesis_channels_only_leave_xy_offset():
 
 def test_circle_in_wind_all_axes_eso_halves_rmse(preset_runs):
     base = preset_runs["thesis-fig-4.13"]
-    none = quadmpc.simulate(
+    none = quadmpc.simulate_scenario(
         quadmpc.load_scenario("thesis-fig-4.13", {"controller.estimator.kind": "none"})
     )
-    all_axes = quadmpc.simulate(
+    all_axes = quadmpc.simulate_scenario(
         quadmpc.load_scenario("thesis-fig-4.13", {"controller.estimator.channels": ALL_AXES})
     )
     rmse = {
@@ -124,7 +130,7 @@ def test_loop_timing_exact_over_100_s():
         "thesis-fig-4.13",
         {"duration": 100.0, "disturbances": [], "controller.estimator.kind": "none"},
     )
-    ctrl = quadmpc.build_controller(sc)
+    ctrl = sc.make_controller()
     ref = sc.make_reference()
     x = np.zeros(12)
     x[0:3] = ref.initial_position
@@ -133,8 +139,8 @@ def test_loop_timing_exact_over_100_s():
     for j in range(n):
         ctrl.update(j * ctrl.base_period, x, ref)  # the measured state is irrelevant here
     for name, loop in ctrl.loops.items():
-        ticks = np.asarray(loop.log.t)
-        Ts = loop.cfg.Ts
+        ticks = loop.log.arrays()["t"]
+        Ts = loop.settings.Ts
         # Ticks at k·Ts for every k·Ts in [0, 100): round(100/Ts) when Ts divides 100.
         assert len(ticks) == math.ceil(100.0 / Ts - 1e-9), name
         np.testing.assert_allclose(ticks, Ts * np.arange(len(ticks)), atol=1e-9)
@@ -142,9 +148,9 @@ def test_loop_timing_exact_over_100_s():
 
 def test_hand_written_loop_equals_simulate():
     sc = quadmpc.load_scenario("thesis-fig-4.13", {"duration": 3.0})
-    r = quadmpc.simulate(sc)
+    r = quadmpc.simulate_scenario(sc)
     quad = Quadrotor(sc.vehicle.params())
-    ctrl = quadmpc.build_controller(sc)
+    ctrl = sc.make_controller()
     ref = sc.make_reference()
     x = r.x[0].copy()
     ctrl.reset(x, 0.0)
@@ -166,7 +172,7 @@ def test_divergence_stops_with_reason_and_partial_log():
             "disturbances": [{"kind": "constant", "value": [0, 0, -30, 0, 0, 0]}],
         },
     )
-    r = quadmpc.simulate(sc)
+    r = quadmpc.simulate_scenario(sc)
     assert r.termination is Termination.DIVERGED
     assert "diverged at t" in r.message
     assert r.t[-1] < sc.duration
@@ -177,27 +183,34 @@ def test_divergence_stops_with_reason_and_partial_log():
 
 def test_timing_errors_are_config_errors():
     with pytest.raises(quadmpc.errors.ConfigError, match="integer multiple"):
-        quadmpc.simulate(quadmpc.load_scenario("thesis-fig-3.9", {"plant.dt": 0.0007}))
+        quadmpc.simulate_scenario(quadmpc.load_scenario("thesis-fig-3.9", {"plant.dt": 0.0007}))
 
 
 def test_to_pandas_columns():
-    r = quadmpc.simulate(quadmpc.load_scenario("thesis-fig-4.13", {"duration": 0.5}))
+    r = quadmpc.simulate_scenario(quadmpc.load_scenario("thesis-fig-4.13", {"duration": 0.5}))
     df = r.to_pandas()
     assert len(df) == len(r.t)
     np.testing.assert_array_equal(df["z"].to_numpy(), r.x[:, 2])
     assert {"F", "w1", "d_az", "dhat_az", "ref_x", "ref_psi"} <= set(df.columns)
 
 
-def test_controller_called_too_rarely_counts_skipped_ticks():
+def test_controller_called_too_rarely_is_refused_or_counts_skipped_ticks():
     sc = quadmpc.load_scenario("thesis-fig-4.13")
-    ctrl = quadmpc.build_controller(sc)
+    ctrl = sc.make_controller()
     ref = sc.make_reference()
     x = np.zeros(12)
     x[0:3] = ref.initial_position
     ctrl.reset(x, 0.0)
-    for j in range(10):  # every 0.1 s, while the ESOs want 0.01 s
-        ctrl.update(0.1 * j, x, ref)
-    assert ctrl.skipped_ticks == 9 * 9
+    ctrl.update(0.0, x, ref)
+    with pytest.raises(TimingError, match=r"ESO bank \(period 0.01 s\) was due at t = 0.01"):
+        ctrl.update(0.1, x, ref)  # every 0.1 s, while the ESOs want 0.01 s
+    lenient = quadmpc.build_controller(
+        sc.vehicle.params(), sc.controller.settings().replace(timing="lenient")
+    )
+    lenient.reset(x, 0.0)
+    for j in range(10):
+        lenient.update(0.1 * j, x, ref)
+    assert lenient.skipped_ticks == 9 * 9
     ctrl.reset(x, 0.0)
     for j in range(100):
         ctrl.update(0.01 * j, x, ref)
@@ -213,7 +226,7 @@ def test_luenberger_channels_select_disturbance_directions():
             "controller.estimator.channels": ["z"],
         },
     )
-    r = quadmpc.simulate(sc)
+    r = quadmpc.simulate_scenario(sc)
     finite = np.isfinite(r.d_est[-1])
     np.testing.assert_array_equal(finite, [False, False, True, False, False, False])
 
@@ -221,7 +234,7 @@ def test_luenberger_channels_select_disturbance_directions():
 @pytest.mark.parametrize("estimator", ["none", "eso", "luenberger"])
 def test_nonfinite_measurement_gives_safe_command(estimator):
     sc = quadmpc.load_scenario("thesis-fig-4.13", {"controller.estimator.kind": estimator})
-    ctrl = quadmpc.build_controller(sc)
+    ctrl = sc.make_controller()
     ref = sc.make_reference()
     x = np.zeros(12)
     x[0:3] = ref.initial_position
@@ -231,7 +244,7 @@ def test_nonfinite_measurement_gives_safe_command(estimator):
     cmd = ctrl.update(0.0, bad, ref)
     p = sc.vehicle.params()
     assert np.all(np.isfinite(cmd.w)) and np.all((cmd.w >= p.w_min) & (cmd.w <= p.w_max))
-    cmd = ctrl.update(0.1, x, ref)  # and it recovers with good data
+    cmd = ctrl.update(0.01, x, ref)  # and it recovers with good data
     assert np.all(np.isfinite(cmd.U))
 
 
@@ -240,13 +253,15 @@ def test_step_at_time_zero_starts_from_start():
         "thesis-fig-3.9",
         {"duration": 1.0, "reference": {"kind": "step", "target": [1, 0, 1], "time": 0.0}},
     )
-    r = quadmpc.simulate(sc)
+    r = quadmpc.simulate_scenario(sc)
     np.testing.assert_array_equal(r.x[0, 0:3], [0, 0, 0])
 
 
 def test_without_preview_the_loops_hold_the_current_reference():
-    with_preview = quadmpc.simulate(quadmpc.load_scenario("thesis-fig-3.9", {"duration": 1.0}))
-    held = quadmpc.simulate(
+    with_preview = quadmpc.simulate_scenario(
+        quadmpc.load_scenario("thesis-fig-3.9", {"duration": 1.0})
+    )
+    held = quadmpc.simulate_scenario(
         quadmpc.load_scenario("thesis-fig-3.9", {"duration": 1.0, "controller.preview": False})
     )
     # Before the step at t = 1 s a held reference leaves the vehicle at rest; preview does not.
@@ -263,7 +278,7 @@ def test_priority_mixer_runs_within_limits():
             "controller.estimator.channels": ALL_AXES,
         },
     )
-    r = quadmpc.simulate(sc)
+    r = quadmpc.simulate_scenario(sc)
     assert r.termination is Termination.COMPLETED
     assert np.all((r.w >= 0) & (r.w <= 1))
     np.testing.assert_allclose(r.U, r.w @ Quadrotor(r.params).M.T, atol=1e-12)
@@ -278,7 +293,7 @@ def test_model_mismatch_in_the_plant_only(estimator, offset_free):
     }
     sc = quadmpc.load_scenario("thesis-fig-3.9", over)
     assert sc.plant_params().mass == 8.8 and sc.vehicle.params().mass == 8.0
-    r = quadmpc.simulate(sc)
+    r = quadmpc.simulate_scenario(sc)
     assert r.params.mass == 8.8
     z_err = abs(r.x[-1, 2] - 1.0)
     assert (z_err < 1e-3) if offset_free else (z_err > 0.02), z_err
@@ -294,7 +309,7 @@ def _hover_with_fault(efficiency, estimator, mixer="clip"):
         "controller.estimator.kind": estimator,
         "controller.estimator.channels": ALL_AXES,
     }
-    return quadmpc.simulate(quadmpc.load_scenario("thesis-fig-3.9", over))
+    return quadmpc.simulate_scenario(quadmpc.load_scenario("thesis-fig-3.9", over))
 
 
 def test_motor_fault_reaches_the_plant_only():
@@ -337,7 +352,7 @@ def test_lqr_law_is_the_dare_gain():
     import scipy.linalg
 
     sc = quadmpc.load_scenario("thesis-fig-3.9", {"controller.loops.theta.law": "lqr"})
-    loop = quadmpc.build_controller(sc).loops["theta"]
+    loop = sc.make_controller().loops["theta"]
     A, B = loop.model.Ad, loop.model.Bd
     C = np.array([[1.0, 0.0]])
     Q, R = 1000.0 * C.T @ C, np.array([[0.01]])
@@ -355,7 +370,7 @@ def test_lqr_baseline_flies_the_step_with_more_overshoot(preset_runs):
     sc = quadmpc.load_scenario(
         "thesis-fig-3.9", {f"controller.loops.{n}.law": "lqr" for n in loops}
     )
-    r = quadmpc.simulate(sc)
+    r = quadmpc.simulate_scenario(sc)
     assert r.termination is Termination.COMPLETED
     assert np.all(np.abs(r.x[-1, 0:3] - 1.0) < 0.01)
     mpc = preset_runs["thesis-fig-3.9"].metrics
@@ -372,7 +387,7 @@ def test_dare_terminal_weight_damps_the_thesis_yaw_loop():
     peaks = {}
     for terminal in ("none", "dare"):
         over = {**base, "controller.loops.psi.terminal": terminal}
-        r = quadmpc.simulate(quadmpc.load_scenario("thesis-fig-3.9", over))
+        r = quadmpc.simulate_scenario(quadmpc.load_scenario("thesis-fig-3.9", over))
         tail = r.t > 20.0
         peaks[terminal] = (
             np.degrees(np.abs(r.x[:, 8]).max()),
@@ -383,14 +398,15 @@ def test_dare_terminal_weight_damps_the_thesis_yaw_loop():
 
 
 def test_sensor_noise_reaches_the_controller_only_and_is_seeded():
-    noise = {"position": 0.01, "angle": "0.2 deg"}
-    over = {"duration": 5.0, "plant.noise": noise, "controller.estimator.kind": "none"}
-    a = quadmpc.simulate(quadmpc.load_scenario("thesis-fig-4.13", over))
-    b = quadmpc.simulate(quadmpc.load_scenario("thesis-fig-4.13", over))
-    clean = quadmpc.simulate(
-        quadmpc.load_scenario(
-            "thesis-fig-4.13", {k: v for k, v in over.items() if k != "plant.noise"}
-        )
+    noise = {
+        "position": {"rate": 100, "noise": 0.01},
+        "attitude": {"rate": 100, "noise": "0.2 deg"},
+    }
+    over = {"duration": 5.0, "sensors": noise, "controller.estimator.kind": "none"}
+    a = quadmpc.simulate_scenario(quadmpc.load_scenario("thesis-fig-4.13", over))
+    b = quadmpc.simulate_scenario(quadmpc.load_scenario("thesis-fig-4.13", over))
+    clean = quadmpc.simulate_scenario(
+        quadmpc.load_scenario("thesis-fig-4.13", {k: v for k, v in over.items() if k != "sensors"})
     )
     np.testing.assert_array_equal(a.x, b.x)  # same seed, same noise
     np.testing.assert_array_equal(a.d_true, clean.d_true)  # the wind is not reseeded
@@ -402,10 +418,9 @@ def test_sensor_noise_reaches_the_controller_only_and_is_seeded():
 def test_high_gain_eso_on_position_amplifies_sensor_noise():
     """The thesis' ESO gains on the x/y channels do not tolerate 1 cm position noise."""
     six = {"controller.estimator.channels": ALL_AXES, "duration": 20.0}
-    noise = {"position": 0.01, "velocity": 0.02, "angle": "0.2 deg", "rate": "0.5 deg/s"}
-    clean = quadmpc.simulate(quadmpc.load_scenario("thesis-fig-4.13", six))
-    noisy = quadmpc.simulate(
-        quadmpc.load_scenario("thesis-fig-4.13", {**six, "plant.noise": noise})
+    clean = quadmpc.simulate_scenario(quadmpc.load_scenario("thesis-fig-4.13", six))
+    noisy = quadmpc.simulate_scenario(
+        quadmpc.load_scenario("thesis-fig-4.13", {**six, "sensors.preset": "noisy"})
     )
     assert noisy.metrics["rmse_position"] > 5 * clean.metrics["rmse_position"]
 
@@ -422,7 +437,7 @@ def test_ctrl_c_returns_the_partial_run(monkeypatch):
         return real_update(self, t, x, reference)
 
     monkeypatch.setattr(quadmpc.control.QuadController, "update", interrupt_after_ten)
-    r = quadmpc.simulate(sc)
+    r = quadmpc.simulate_scenario(sc)
     assert r.termination is Termination.INTERRUPTED
     assert "interrupted at t = 1.000 s" in r.message
     assert r.t[-1] == pytest.approx(1.0) and len(r.x) == len(r.U) == len(r.t)

@@ -1,18 +1,20 @@
 """quadmpc — quadrotor trajectory tracking with MPC, extended state observers and LADRC.
 
-The public names are re-exported here; see README.md for a tour.
+The public names are re-exported here; see README.md for a tour. The data flow runs one
+way: a scenario builds the parts (plant, controller, reference, disturbances, sensors),
+:func:`simulate` runs them, and the result feeds metrics, figures and files.
 """
 
 from typing import Any
 
-from quadmpc.control import build_controller
-from quadmpc.io.scenario import list_scenarios, load_scenario
-from quadmpc.model.dynamics import Quadrotor
-from quadmpc.model.linearize import zoh
-from quadmpc.model.params import QuadParams
-from quadmpc.simulation.simulator import SimResult, simulate
+from quadmpc.control import Command, ControllerSettings, build_controller
+from quadmpc.io import list_scenarios, load_result, load_scenario, simulate_scenario
+from quadmpc.model import QuadParams, Quadrotor, zoh
+from quadmpc.references import FunctionReference, ReferenceSample, SampledReference
+from quadmpc.result import RunResult, Termination
+from quadmpc.simulation import Plant, SensorSuite, SimResult, simulate
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 
 def __getattr__(name: str) -> Any:
@@ -23,16 +25,28 @@ def __getattr__(name: str) -> Any:
         return getattr(campaign, name)
     raise AttributeError(f"module 'quadmpc' has no attribute {name!r}")
 
+
 __all__ = [
+    "Command",
+    "ControllerSettings",
+    "FunctionReference",
+    "Plant",
     "QuadParams",
     "Quadrotor",
+    "ReferenceSample",
+    "RunResult",
+    "SampledReference",
+    "SensorSuite",
     "SimResult",
+    "Termination",
     "__version__",
     "build_controller",
     "list_scenarios",
     "load_campaign",
+    "load_result",
     "load_scenario",
     "run_campaign",
     "simulate",
+    "simulate_scenario",
     "zoh",
 ]

@@ -41,12 +41,17 @@ from rich.progress import (
 )
 from rich.table import Table
 
-from quadmpc.errors import ConfigError, ParameterError, QuadmpcError
-from quadmpc.io.campaign import EXECUTORS, load_campaign, run_campaign, summarize
+from quadmpc.errors import ConfigError, QuadmpcError
+from quadmpc.io.campaign import (
+    EXECUTORS,
+    campaign_from_dict,
+    load_campaign,
+    run_campaign,
+    summarize,
+)
+from quadmpc.io.campaign import RUNS_DIR as RUNS_SUBDIR
 from quadmpc.io.files import (
     METRICS_FILE,
-    LadrcResult,
-    Result,
     inside,
     load_result,
     read_json,
@@ -57,14 +62,12 @@ from quadmpc.io.files import (
 )
 from quadmpc.io.scenario import (
     NAME_PATTERN,
-    LadrcScenario,
-    QuadrotorScenario,
+    Scenario,
     list_scenarios,
     load_scenario,
     safe_load_yaml,
 )
-from quadmpc.simulation.figures import compare_figures, run_figures
-from quadmpc.simulation.simulator import simulate
+from quadmpc.result import RunResult
 
 RUNS_DIR = Path("runs")
 COMPARE_FILE = "compare.json"
@@ -109,7 +112,6 @@ app = typer.Typer(
 _out = Console()
 _err = Console(stderr=True)
 
-Scenario = QuadrotorScenario | LadrcScenario
 NameOrFile = Annotated[
     str,
     typer.Argument(
@@ -251,20 +253,9 @@ def _progress(label: str) -> Iterator[Callable[[float], None]]:
             bar.stop()
 
 
-def run_ladrc(scenario: LadrcScenario) -> LadrcResult:
-    """Run an LADRC experiment (:meth:`~quadmpc.scenario.LadrcScenario.run`)."""
-    try:
-        out = scenario.run()
-    except (ParameterError, TypeError) as exc:
-        raise ConfigError(f"params: {exc}") from None
-    return LadrcResult(scenario, out if isinstance(out, list) else [out])
-
-
-def _simulate(scenario: Scenario, label: str) -> Result:
-    if isinstance(scenario, LadrcScenario):
-        return run_ladrc(scenario)
+def _simulate(scenario: Scenario, label: str) -> RunResult:
     with _progress(label) as progress:
-        return simulate(scenario, progress=progress)
+        return scenario.run(progress)
 
 
 def _record_failure(folder: Path, scenario: Scenario, exc: BaseException, stage: str) -> NoReturn:
@@ -279,14 +270,16 @@ def _record_failure(folder: Path, scenario: Scenario, exc: BaseException, stage:
     raise exc
 
 
-def _save(result: Result, folder: Path, *, csv: bool, plot: bool) -> list[Path]:
+def _save(
+    result: RunResult, scenario: Scenario, folder: Path, *, csv: bool, plot: bool
+) -> list[Path]:
     # Figures first: save_result writes metrics.json last, so a complete metrics.json
     # means every file of the run is there.
     try:
-        paths = save_figures(run_figures(result), folder) if plot else []
-        paths += save_result(result, folder, csv=csv)
+        paths = save_figures(result.figures(), folder) if plot else []
+        paths += save_result(result, folder, scenario=scenario, csv=csv)
     except BaseException as exc:
-        _record_failure(folder, result.scenario, exc, "saving")
+        _record_failure(folder, scenario, exc, "saving")
     return paths
 
 
@@ -317,11 +310,12 @@ def _format(value: Any) -> str:
     return "—" if value is None else str(value)
 
 
-def metric_rows(label: str, result: Result) -> dict[str, dict[str, Any]]:
-    """Table rows of a result: one, or one per run of an LADRC family."""
-    if isinstance(result, LadrcResult) and len(result.runs) > 1:
-        return {f"{label}: {run.name}" if label else run.name: run.metrics for run in result.runs}
-    return {label: result.metrics}
+def metric_rows(label: str, result: RunResult) -> dict[str, dict[str, Any]]:
+    """Table rows of a result: one, or one per run when its metrics are per run (a family)."""
+    metrics = result.metrics
+    if metrics and all(isinstance(v, Mapping) for v in metrics.values()):
+        return {f"{label}: {name}" if label else name: m for name, m in metrics.items()}
+    return {label: metrics}
 
 
 def metrics_table(
@@ -352,7 +346,7 @@ def metrics_table(
 
 
 def _present(
-    results: Mapping[str, Result],
+    results: Mapping[str, RunResult],
     records: Mapping[str, Path],
     *,
     as_json: bool,
@@ -371,7 +365,7 @@ def _present(
         _out.print(metrics_table(rows, patterns or default, header=header))
     for label, res in results.items():
         if res.termination.value != "completed":
-            typer.echo(f"{label or res.scenario.name}: {res.message}", err=True)
+            typer.echo(f"{label or res.name}: {res.message}", err=True)
 
 
 # -- commands --------------------------------------------------------------------------------
@@ -412,7 +406,7 @@ def run(
             raise
         except BaseException as exc:
             _record_failure(folder, sc, exc, "simulation")
-    _save(result, folder, csv=csv, plot=not no_plot)
+    _save(result, sc, folder, csv=csv, plot=not no_plot)
     _present({"": result}, {"": folder / METRICS_FILE}, as_json=as_json, patterns=metric)
     typer.echo(f"saved to {folder}", err=True)
     if result.termination.value == "interrupted":
@@ -441,8 +435,9 @@ def compare(
 ) -> None:
     """Run variants of one scenario on the same seed; one metrics table, overlay figures.
 
-    Each variant is saved in its own sub-folder (quadmpc show can redraw it); the overlay
-    figures and compare.json go into the output folder.
+    A comparison is a campaign with one seed and one variant per --variant, run serially:
+    each variant is saved in its own folder under runs/ (quadmpc show can redraw it); the
+    overlay figures, compare.json and the campaign's tables go into the output folder.
 
     Example: quadmpc compare thesis-fig-4.13 --set duration=20
     --variant none:controller.estimator.kind=none
@@ -452,29 +447,33 @@ def compare(
     with _user_errors():
         base = parse_overrides(overrides or [])
         specs = parse_variants(variants)
-        scenarios = {label: load_scenario(scenario, {**base, **ov}) for label, ov in specs.items()}
-        name = next(iter(scenarios.values())).name
-        folder = out_folder(out, f"{name}-compare", overwrite=overwrite)
-        results: dict[str, Result] = {}
+        first = load_scenario(scenario, {**base, **next(iter(specs.values()), {})})
+        folder = out_folder(out, f"{first.name}-compare", overwrite=overwrite)
+        camp = campaign_from_dict(
+            {
+                "name": f"{first.name}-compare",
+                "scenario": scenario,
+                "set": base,
+                "variants": specs,
+                "metrics": ["*"],
+                "save_runs": True,
+            }
+        )
         try:
-            for label, sc in scenarios.items():
-                results[label] = _simulate(sc, label)
-        except ConfigError:
-            raise
-        except BaseException as exc:
-            for done, res in results.items():
-                _save(res, inside(folder, done), csv=csv, plot=False)
-            _record_failure(inside(folder, label), scenarios[label], exc, "simulation")
-    records = {}
-    for label, res in results.items():
-        sub = inside(folder, label)
-        _save(res, sub, csv=csv, plot=False)
-        records[label] = sub / METRICS_FILE
+            run_campaign(camp, folder, executor="serial")
+        except KeyboardInterrupt:
+            typer.echo(f"interrupted; the finished variants are saved in {folder}", err=True)
+            raise typer.Exit(130) from None
+        labels = {run.variant: run.id for run in camp.runs()}
+        runs_dir = inside(folder, RUNS_SUBDIR)
+        run_dirs = {label: inside(runs_dir, rid) for label, rid in labels.items()}
+        results = {label: load_result(path) for label, path in run_dirs.items()}
     summary = {
-        "scenario": name,
+        "scenario": first.name,
         "variants": [
             {
                 "label": label,
+                "folder": f"{RUNS_SUBDIR}/{labels[label]}",
                 "overrides": specs[label],
                 "termination": res.termination.value,
                 "message": res.message,
@@ -484,8 +483,12 @@ def compare(
         "metrics": {label: res.metrics for label, res in results.items()},
     }
     write_json(folder, COMPARE_FILE, summary)
+    if csv:
+        for label, res in results.items():
+            save_result(res, run_dirs[label], csv=True)
     if not no_plot:
-        save_figures(compare_figures(results), folder)
+        save_figures(type(next(iter(results.values()))).overlay(results), folder)
+    records = {label: path / METRICS_FILE for label, path in run_dirs.items()}
     _present(results, records, as_json=as_json, patterns=metric)
     typer.echo(f"saved to {folder}", err=True)
 
@@ -623,14 +626,16 @@ def show(
     """
     with _user_errors():
         if (folder / COMPARE_FILE).is_file():
-            labels = [v["label"] for v in read_json(folder / COMPARE_FILE)["variants"]]
-            results = {label: load_result(inside(folder, label)) for label in labels}
-            records = {label: inside(folder, label) / METRICS_FILE for label in labels}
+            variants = read_json(folder / COMPARE_FILE)["variants"]
+            paths = {v["label"]: folder.joinpath(*v["folder"].split("/")) for v in variants}
+            results = {label: load_result(path) for label, path in paths.items()}
+            records = {label: path / METRICS_FILE for label, path in paths.items()}
         else:
             results = {"": load_result(folder)}
             records = {"": folder / METRICS_FILE}
     if not no_plot:
-        figures = run_figures(results[""]) if "" in results else compare_figures(results)
+        first = next(iter(results.values()))
+        figures = first.figures() if "" in results else type(first).overlay(results)
         save_figures(figures, folder)
     _present(results, records, as_json=as_json, patterns=metric)
 

@@ -33,3 +33,7 @@ class ConfigError(QuadmpcError, ValueError):
 
 class SimulationError(QuadmpcError, RuntimeError):
     """A simulation could not continue (divergence, non-finite state)."""
+
+
+class TimingError(QuadmpcError, ValueError):
+    """A controller was called at times that miss or delay its loops' ticks."""

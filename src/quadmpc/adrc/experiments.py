@@ -1,6 +1,6 @@
 """The thesis' Chapter 4 LADRC experiments: closed-loop runners, metrics and figures.
 
-Runners are pure (parameters in, :class:`LoopResult` out, no files):
+Runners are pure (parameters in, an :class:`LadrcResult` out, no files):
 
 * :func:`continuous_example` — Fig. 4.3/4.4: continuous LADRC on the process (4.12) with
   K = D = T = 1, b0 = 1, T_r = 1 s, s_ESO = 10·s_CL (K_P = 36, K_D = 12 are computed).
@@ -14,23 +14,26 @@ disturbance acts from t = 10 s); this module's choices are a unit reference step
 t = 1 s and an input disturbance step d = 0.5 (output units, 4.13) at t = 5 s
 (continuous) or t = 10 s (discrete).
 
-The figure functions build :class:`matplotlib.figure.Figure` objects directly (no pyplot,
-no display), so they work headless.
+An :class:`LadrcResult` holds one run, or several (a robustness family), and follows the
+:class:`~quadmpc.result.RunResult` protocol like a quadrotor flight: columns, metrics,
+figures (:mod:`quadmpc.adrc.figures`), termination.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from typing import Literal
+from types import MappingProxyType
+from typing import Any, ClassVar, Literal
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from quadmpc._validate import positive
-from quadmpc.adrc.controller import LADRC, SecondOrderProcess
+from quadmpc.adrc.controller import LADRC
+from quadmpc.adrc.process import SecondOrderProcess
 from quadmpc.errors import ParameterError
+from quadmpc.result import Termination
 
 Parameter = Literal["K", "D", "T"]
 
@@ -41,12 +44,14 @@ ROBUSTNESS_VALUES: dict[str, tuple[float, ...]] = {
     "T": (0.5, 0.7, 1.0, 1.5, 2.0),
 }
 
+#: Columns of a run's time series (the fields of :class:`LadrcRun` after its name).
+LADRC_COLUMNS = ("t", "r", "y", "y_hat", "u", "d", "f", "f_hat")
 _BAND = 0.02  # 2 % settling band
 _DIVERGENCE = 1e6  # a run stops once a state exceeds this times the largest step size
 
 
 @dataclass(frozen=True, eq=False)
-class LoopResult:
+class LadrcRun:
     """Time series and figures of merit of one LADRC closed-loop run.
 
     Attributes
@@ -133,7 +138,7 @@ def loop_metrics(
 
     The settling time and overshoot are measured on ``[r_time, d_time)`` against the
     2 % band ``0.02·|r_amp|`` around the final reference; the disturbance metrics on
-    ``[d_time, end]`` against the same band. See :class:`LoopResult` for the keys.
+    ``[d_time, end]`` against the same band. See :class:`LadrcRun` for the keys.
     """
     if np.any(np.isnan(y)):
         return dict.fromkeys(_METRIC_KEYS, math.inf) | {"diverged": 1.0}
@@ -166,7 +171,7 @@ def simulate_loop(
     d_amp: float,
     dt: float = 1e-3,
     name: str = "",
-) -> LoopResult:
+) -> LadrcRun:
     """Simulate LADRC on the process for a reference step and an input-disturbance step.
 
     A continuous controller is integrated jointly with the process by classical RK4 with
@@ -224,7 +229,7 @@ def simulate_loop(
         "d_amp": d_amp,
     }
     metrics = loop_metrics(t, r, y, f, f_hat, y_hat, r_time=r_time, r_amp=r_amp, d_time=d_time)
-    return LoopResult(name, t, r, y, y_hat, u, d, f, f_hat, process, settings, metrics)
+    return LadrcRun(name, t, r, y, y_hat, u, d, f, f_hat, process, settings, metrics)
 
 
 def _run_continuous(
@@ -287,6 +292,142 @@ def _run_discrete(
     return y, y_hat, u, f, f_hat
 
 
+@dataclass(frozen=True, eq=False)
+class LadrcResult:
+    """The runs of one LADRC experiment, as a :class:`~quadmpc.result.RunResult`.
+
+    Attributes
+    ----------
+    name : str
+    runs : tuple of LadrcRun
+        One run, or a robustness family.
+    meta : dict
+        Plain data carried to files and figures (``figure``).
+    """
+
+    kind: ClassVar[str] = "ladrc"
+
+    name: str
+    runs: tuple[LadrcRun, ...]
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def named(self, name: str, *, figure: str | None = None) -> LadrcResult:
+        """The same result under another name (and thesis figure label)."""
+        return replace(self, name=name, meta={**self.meta, "figure": figure})
+
+    @property
+    def termination(self) -> Termination:
+        """``DIVERGED`` if any run diverged, else ``COMPLETED``."""
+        diverged = any(run.metrics.get("diverged", 0.0) for run in self.runs)
+        return Termination.DIVERGED if diverged else Termination.COMPLETED
+
+    @property
+    def message(self) -> str:
+        """Which runs diverged, or ``"completed"``."""
+        bad = [run.name for run in self.runs if run.metrics.get("diverged", 0.0)]
+        return f"diverged: {', '.join(bad)}" if bad else "completed"
+
+    @property
+    def metrics(self) -> dict[str, Any]:
+        """The run's metrics; by run name if there are several."""
+        if len(self.runs) == 1:
+            return dict(self.runs[0].metrics)
+        return {run.name: dict(run.metrics) for run in self.runs}
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """Every run's samples stacked, with a ``run`` column naming the run."""
+        cols: dict[str, np.ndarray] = {
+            "run": np.concatenate(
+                [np.full(run.t.size, run.name, dtype=object) for run in self.runs]
+            )
+        }
+        for c in LADRC_COLUMNS:
+            cols[c] = np.concatenate([getattr(run, c) for run in self.runs])
+        return cols
+
+    def units(self) -> dict[str, str]:
+        """Units of the columns: seconds, and the process' own units for the signals."""
+        units = {c: "process units" for c in LADRC_COLUMNS}
+        units.update({"run": "", "t": "s", "f": "process units/s²", "f_hat": "process units/s²"})
+        return units
+
+    def to_pandas(self) -> Any:
+        """:meth:`columns` as a :class:`pandas.DataFrame`."""
+        import pandas as pd
+
+        return pd.DataFrame(self.columns())
+
+    def tables(self) -> dict[str, Any]:
+        """No further tables."""
+        return {}
+
+    def info(self) -> dict[str, Any]:
+        """Each run's name, process and settings."""
+        return {
+            "name": self.name,
+            "meta": dict(self.meta),
+            "runs": [
+                {
+                    "name": run.name,
+                    "process": {"K": run.process.K, "D": run.process.D, "T": run.process.T},
+                    "settings": run.settings,
+                }
+                for run in self.runs
+            ],
+        }
+
+    def figures(self) -> dict[str, Any]:
+        """Figs. 4.3/4.4 (4.6/4.7) for one run; the overlaid outputs for a family."""
+        from quadmpc.adrc import figures
+
+        if len(self.runs) == 1:
+            run = self.runs[0]
+            return {
+                "outputs": figures.plot_outputs(run),
+                "disturbances": figures.plot_disturbances(run),
+            }
+        return {"robustness": figures.plot_robustness(self.runs)}
+
+    @classmethod
+    def overlay(cls, results: Mapping[str, LadrcResult]) -> dict[str, Any]:
+        """Every run of every result overlaid, labelled by the mapping's keys."""
+        from quadmpc.adrc import figures
+
+        runs: list[LadrcRun] = []
+        for label, res in results.items():
+            many = len(res.runs) > 1
+            runs += [
+                replace(run, name=f"{label}: {run.name}" if many else label) for run in res.runs
+            ]
+        fig = figures.plot_robustness(runs)
+        fig.axes[0].set_title(f"Variants of {next(iter(results.values())).name}")
+        return {"outputs": fig}
+
+    @classmethod
+    def from_saved(
+        cls,
+        info: Mapping[str, Any],
+        series: Any,
+        tables: Mapping[str, Any],
+        status: Mapping[str, Any],
+    ) -> LadrcResult:
+        """Rebuild a saved result (see :class:`~quadmpc.result.RunResult`)."""
+        infos = info["runs"]
+        metrics = status["metrics"]
+        per_run = [metrics] if len(infos) == 1 else [metrics[i["name"]] for i in infos]
+        runs = tuple(
+            LadrcRun(
+                i["name"],
+                *(series.loc[series["run"] == i["name"], c].to_numpy() for c in LADRC_COLUMNS),
+                process=SecondOrderProcess(**i["process"]),
+                settings=i["settings"],
+                metrics=run_metrics,
+            )
+            for i, run_metrics in zip(infos, per_run, strict=True)
+        )
+        return cls(str(info["name"]), runs, dict(info.get("meta", {})))
+
+
 def continuous_example(
     *,
     K: float = 1.0,
@@ -303,14 +444,14 @@ def continuous_example(
     dt: float = 1e-3,
     u_min: float = -math.inf,
     u_max: float = math.inf,
-) -> LoopResult:
+) -> LadrcResult:
     """Fig. 4.3/4.4: continuous LADRC (4.17–4.23) on the process (4.12).
 
     Defaults are the thesis' nominal case (K = D = T = 1, b0 = 1, T_r = 1 s,
     s_ESO = 10·s_CL, hence K_P = 36, K_D = 12).
     """
     controller = LADRC(b0, T_r, k_eso, u_min=u_min, u_max=u_max)
-    return simulate_loop(
+    run = simulate_loop(
         SecondOrderProcess(K, D, T),
         controller,
         t_end=t_end,
@@ -321,6 +462,7 @@ def continuous_example(
         dt=dt,
         name="Fig. 4.3/4.4 continuous LADRC",
     )
+    return LadrcResult("continuous-ladrc", (run,))
 
 
 def discrete_example(
@@ -340,14 +482,14 @@ def discrete_example(
     d_amp: float = 0.5,
     u_min: float = -math.inf,
     u_max: float = math.inf,
-) -> LoopResult:
+) -> LadrcResult:
     """Fig. 4.6/4.7: discrete LADRC with the ZOH-discretized ESO (4.24–4.34).
 
     Defaults are the thesis' case (K = D = T = 1, b0 = 1, T_r = 1 s, k_ESO = 5,
     Ts = 0.01 s, current form, input disturbance from t = 10 s).
     """
     controller = LADRC(b0, T_r, k_eso, Ts=Ts, form=form, u_min=u_min, u_max=u_max)
-    return simulate_loop(
+    run = simulate_loop(
         SecondOrderProcess(K, D, T),
         controller,
         t_end=t_end,
@@ -357,6 +499,7 @@ def discrete_example(
         d_amp=d_amp,
         name=f"Fig. 4.6/4.7 discrete LADRC ({form} form)",
     )
+    return LadrcResult("discrete-ladrc", (run,))
 
 
 def robustness_family(
@@ -364,7 +507,7 @@ def robustness_family(
     values: Sequence[float] | None = None,
     *,
     discrete: bool = False,
-) -> list[LoopResult]:
+) -> LadrcResult:
     """The fixed nominal controller on processes with one of K, D, T varied (Herbst 2013).
 
     The controller is designed for K = D = T = 1 (b0 = 1, T_r = 1 s; k_ESO = 10
@@ -383,57 +526,18 @@ def robustness_family(
     if parameter not in ROBUSTNESS_VALUES:
         raise ParameterError(f"parameter: expected one of 'K', 'D', 'T', got {parameter!r}")
     runner = discrete_example if discrete else continuous_example
-    results = []
+    runs = []
     for value in ROBUSTNESS_VALUES[parameter] if values is None else values:
-        res = runner(**{parameter: float(value)})
-        results.append(replace(res, name=f"{parameter} = {value:g}"))
-    return results
+        (run,) = runner(**{parameter: float(value)}).runs
+        runs.append(replace(run, name=f"{parameter} = {value:g}"))
+    return LadrcResult(f"ladrc-robustness-{parameter}", tuple(runs))
 
 
-def plot_outputs(result: LoopResult) -> Figure:
-    """Thesis-style Fig. 4.3/4.6: reference, output and estimated output; applied input."""
-    fig = Figure(figsize=(7.0, 5.0), layout="constrained")
-    ax_y, ax_u = fig.subplots(2, 1, sharex=True, height_ratios=(2, 1))
-    ax_y.plot(result.t, result.r, "k--", lw=1.0, label="reference r")
-    ax_y.plot(result.t, result.y, lw=1.5, label="output y")
-    ax_y.plot(result.t, result.y_hat, ":", lw=1.5, label="estimate ŷ = x̂₁")
-    ax_y.set_ylabel("output (process units)")
-    ax_y.set_title(result.name)
-    ax_y.legend(loc="lower right")
-    ax_y.grid(True, alpha=0.3)
-    ax_u.plot(result.t, result.u, lw=1.0, color="C2")
-    ax_u.set_ylabel("input u")
-    ax_u.set_xlabel("time t (s)")
-    ax_u.grid(True, alpha=0.3)
-    return fig
-
-
-def plot_disturbances(result: LoopResult) -> Figure:
-    """Thesis-style Fig. 4.4/4.7: actual and estimated disturbance (units of ÿ)."""
-    fig = Figure(figsize=(7.0, 4.0), layout="constrained")
-    ax = fig.subplots()
-    ax.plot(result.t, result.d / result.process.T**2, "k--", lw=1.0, label="input disturbance d/T²")
-    ax.plot(result.t, result.f, lw=1.5, label="total disturbance f")
-    ax.plot(result.t, result.f_hat, ":", lw=1.5, label="estimate f̂ = x̂₃")
-    ax.set_xlabel("time t (s)")
-    ax.set_ylabel("disturbance (process units/s²)")
-    ax.set_title(result.name)
-    ax.legend(loc="lower right")
-    ax.grid(True, alpha=0.3)
-    return fig
-
-
-def plot_robustness(results: Sequence[LoopResult]) -> Figure:
-    """Step and disturbance responses of a :func:`robustness_family`, overlaid."""
-    fig = Figure(figsize=(7.0, 4.5), layout="constrained")
-    ax = fig.subplots()
-    if results:
-        ax.plot(results[0].t, results[0].r, "k--", lw=1.0, label="reference r")
-    for res in results:
-        ax.plot(res.t, res.y, lw=1.3, label=res.name)
-    ax.set_xlabel("time t (s)")
-    ax.set_ylabel("output y (process units)")
-    ax.set_title("Fixed LADRC, varied process parameters")
-    ax.legend(loc="lower right")
-    ax.grid(True, alpha=0.3)
-    return fig
+EXPERIMENTS: Mapping[str, Callable[..., LadrcResult]] = MappingProxyType(
+    {
+        "continuous": continuous_example,
+        "discrete": discrete_example,
+        "robustness": robustness_family,
+    }
+)
+"""The experiments a scenario file can name (``experiment:``), by name."""

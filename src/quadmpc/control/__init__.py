@@ -1,36 +1,59 @@
-"""Quadrotor control architectures (thesis Section 3.3) and their estimators.
+"""Quadrotor control architectures (thesis Section 3.3), built from plain parameters.
 
-:func:`build_controller` turns a scenario into a controller usable by
-:func:`quadmpc.simulate` or by any hand-written loop (``reset`` then ``update``).
+A controller is built from a vehicle and typed settings — nothing here reads files::
+
+    from quadmpc.control import ControllerSettings, build_controller
+    from quadmpc.model import QuadParams
+
+    ctrl = build_controller(QuadParams.preset("thesis"), ControllerSettings.thesis("siso"))
+    ctrl.reset(x0, t0=0.0)
+    cmd = ctrl.update(t, x, reference)          # every ctrl.base_period seconds
+
+See :mod:`quadmpc.control.base` for the contract every controller follows.
 """
-
-from __future__ import annotations
 
 from quadmpc.control.architectures import (
     CascadeController,
-    Command,
     QuadController,
     SISOController,
-    build_controller_from_config,
+    build_controller,
+    yaw_rotate,
 )
-from quadmpc.errors import ConfigError
-from quadmpc.io.scenario import QuadrotorScenario
-from quadmpc.model.dynamics import Quadrotor
-
-
-def build_controller(scenario: QuadrotorScenario) -> QuadController:
-    """The controller a quadrotor scenario describes, for the scenario's vehicle."""
-    if not isinstance(scenario, QuadrotorScenario):
-        raise ConfigError(
-            f"build_controller: needs a quadrotor scenario, got {type(scenario).__name__}"
-        )
-    return build_controller_from_config(Quadrotor(scenario.vehicle.params()), scenario.controller)
-
+from quadmpc.control.base import Command, Controller, LoopInfo
+from quadmpc.control.loops import LOOP_OUTPUTS, LOOP_SUBSYSTEM, input_limits
+from quadmpc.control.settings import (
+    CHANNELS,
+    LOOP_NAMES,
+    THESIS_CHANNELS,
+    ControllerSettings,
+    ESOSettings,
+    EstimatorSettings,
+    LoopSettings,
+    LuenbergerSettings,
+    settings_to_dict,
+    thesis_loops,
+)
 
 __all__ = [
+    "CHANNELS",
+    "LOOP_NAMES",
+    "LOOP_OUTPUTS",
+    "LOOP_SUBSYSTEM",
+    "THESIS_CHANNELS",
     "CascadeController",
     "Command",
+    "Controller",
+    "ControllerSettings",
+    "ESOSettings",
+    "EstimatorSettings",
+    "LoopInfo",
+    "LoopSettings",
+    "LuenbergerSettings",
     "QuadController",
     "SISOController",
     "build_controller",
+    "input_limits",
+    "settings_to_dict",
+    "thesis_loops",
+    "yaw_rotate",
 ]

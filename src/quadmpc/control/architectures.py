@@ -12,9 +12,9 @@ A controller does not depend on the simulator: ``reset(x0, t0)``, then
 ``update(t, x, reference)`` at every multiple of ``base_period`` (the largest period of
 which every loop and observer period is a multiple; :func:`quadmpc.simulate` does so).
 Each loop and estimator keeps its own timing from ``t`` and ticks at exactly
-``t0 + k·Ts``; between ticks the last command is held. Called less often, a loop ticks at
-its latest due time and the ticks it missed are counted in ``skipped_ticks`` (an observer
-designed for its period is then run at another one: avoid it). Inner
+``t0 + k·Ts``; between ticks the last command is held. A call that misses a tick or serves
+it late raises :class:`~quadmpc.errors.TimingError` (``timing="lenient"`` instead ticks at
+the latest due time and counts the missed ticks in ``skipped_ticks``). Inner
 loops receive the outer loops' plans, sampled on their own horizon, as reference preview;
 outer loops receive the trajectory's preview.
 """
@@ -23,39 +23,17 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
-from fractions import Fraction
 from typing import ClassVar
 
 import numpy as np
 
+from quadmpc.control.base import Command, LoopInfo, base_period
 from quadmpc.control.estimators import make_estimator
 from quadmpc.control.loops import MPCLoop
-from quadmpc.io.scenario import ControllerConfig
-from quadmpc.model.dynamics import INPUT_NAMES, Quadrotor
-from quadmpc.references import Reference, ReferenceSample
-
-
-@dataclass(frozen=True)
-class Command:
-    """What a controller asks of the vehicle.
-
-    Attributes
-    ----------
-    t : float
-        Time of the update that produced it.
-    U : numpy.ndarray, shape (4,)
-        Body inputs ``[F, τx, τy, τz]`` actually produced by ``w``.
-    w : numpy.ndarray, shape (4,)
-        Rotor commands, always within the vehicle's limits.
-    saturated : numpy.ndarray of bool, shape (4,)
-        Which rotors the mixer had to clip.
-    """
-
-    t: float
-    U: np.ndarray
-    w: np.ndarray
-    saturated: np.ndarray
+from quadmpc.control.settings import ControllerSettings
+from quadmpc.errors import ParameterError
+from quadmpc.model import INPUT_NAMES, QuadParams, Quadrotor
+from quadmpc.references import ReferenceLike, ReferenceSample
 
 
 def yaw_rotate(tilt_x: np.ndarray, tilt_y: np.ndarray, psi: float) -> tuple[np.ndarray, np.ndarray]:
@@ -68,31 +46,24 @@ def yaw_rotate(tilt_x: np.ndarray, tilt_y: np.ndarray, psi: float) -> tuple[np.n
     return c * tilt_x - s * tilt_y, s * tilt_x + c * tilt_y
 
 
-def _base_period(periods: list[float]) -> float:
-    """Largest period of which every given period is an integer multiple."""
-    fracs = [Fraction(p).limit_denominator(10**6) for p in periods]
-    num = 0
-    den = 1
-    for f in fracs:
-        den = den * f.denominator // math.gcd(den, f.denominator)
-    for f in fracs:
-        num = math.gcd(num, f.numerator * (den // f.denominator))
-    return num / den
-
-
 class QuadController(ABC):
     """Shared machinery of the architectures: loops, estimator, timing, mixing, logs."""
 
     outer_names: tuple[str, ...] = ()
     inner_names: tuple[str, ...] = ()
 
-    def __init__(self, quad: Quadrotor, cfg: ControllerConfig) -> None:
+    def __init__(self, quad: Quadrotor, settings: ControllerSettings) -> None:
         self.quad = quad
-        self.cfg = cfg
-        self.loops = {name: MPCLoop(name, cfg.loops[name], quad) for name in cfg.loops}
-        self.estimator = make_estimator(quad, cfg.estimator, self.loops)
-        self.periods = [lp.cfg.Ts for lp in self.loops.values()] + list(self.estimator.periods)
-        self.base_period = _base_period(self.periods)
+        self.settings = settings
+        strict = settings.timing == "strict"
+        self.loops = {
+            name: MPCLoop(name, loop, quad, log_limit=settings.log_limit, strict_timing=strict)
+            for name, loop in settings.loops.items()
+        }
+        self.estimator = make_estimator(quad, settings.estimator, self.loops, strict=strict)
+        self.periods = [lp.settings.Ts for lp in self.loops.values()]
+        self.periods += list(self.estimator.periods)
+        self.base_period = base_period(self.periods)
         self._w0 = quad.hover()[1]
         self._hold(self._w0, 0.0)
 
@@ -100,8 +71,14 @@ class QuadController(ABC):
         w_sat, sat = self.quad.saturate(w)
         self.command = Command(t, self.quad.M @ w_sat, w_sat, sat)
 
+    @property
+    def disturbance_estimate(self) -> np.ndarray:
+        """The estimator's six acceleration estimates (NaN where not estimated)."""
+        return self.estimator.accel
+
     def reset(self, x0: np.ndarray, t0: float = 0.0) -> None:
-        """Restart every loop and estimator at time ``t0`` from state ``x0``."""
+        """Restart every loop and estimator at time ``t0`` from the full state ``x0``
+        (positions, velocities, angles and rates: an estimator starts from all of them)."""
         for loop in self.loops.values():
             loop.reset(t0)
         self._hold(self._w0, t0)
@@ -111,7 +88,7 @@ class QuadController(ABC):
         u_prev = loop.applied_input(self.command.U, self.command.w)
         return self.estimator.loop_disturbance(loop, x, u_prev)
 
-    def update(self, t: float, x: np.ndarray, reference: Reference) -> Command:
+    def update(self, t: float, x: np.ndarray, reference: ReferenceLike) -> Command:
         """Run whatever is due at time ``t`` for the measured state ``x``; return the command."""
         x = np.asarray(x, dtype=float)
         self.estimator.update(t, x, self.command.U)
@@ -126,9 +103,9 @@ class QuadController(ABC):
 
     def _times(self, t: float, loop: MPCLoop) -> np.ndarray:
         """Times of the loop's reference preview: its horizon, or ``t`` held without preview."""
-        return t + loop.preview_offsets if self.cfg.preview else np.full(loop.horizon, t)
+        return t + loop.preview_offsets if self.settings.preview else np.full(loop.horizon, t)
 
-    def _preview(self, ref: Reference, t: float, loop: MPCLoop) -> ReferenceSample:
+    def _preview(self, ref: ReferenceLike, t: float, loop: MPCLoop) -> ReferenceSample:
         """The trajectory at the loop's preview times."""
         return ref.sample(self._times(t, loop))
 
@@ -140,16 +117,25 @@ class QuadController(ABC):
         return sum(s.skipped for s in scheds)
 
     @abstractmethod
-    def _solve_outer(self, loop: MPCLoop, t: float, x: np.ndarray, ref: Reference) -> None:
+    def _solve_outer(self, loop: MPCLoop, t: float, x: np.ndarray, ref: ReferenceLike) -> None:
         """Solve an outer loop on the trajectory's preview."""
 
     @abstractmethod
-    def _solve_inner(self, loops: list[MPCLoop], t: float, x: np.ndarray, ref: Reference) -> None:
+    def _solve_inner(
+        self, loops: list[MPCLoop], t: float, x: np.ndarray, ref: ReferenceLike
+    ) -> None:
         """Solve the due inner loops and set the new command."""
 
     def logs(self) -> dict[str, dict[str, np.ndarray]]:
-        """Per-loop solve logs as arrays."""
+        """Per-loop solve logs as arrays (the kept records, see ``log_limit``)."""
         return {name: loop.log.arrays() for name, loop in self.loops.items()}
+
+    def loop_info(self) -> dict[str, LoopInfo]:
+        """Sample time, output and input names and explicit bounds of every loop."""
+        return {
+            name: LoopInfo(name, lp.settings.Ts, lp.outputs, lp.model.inputs, lp.settings.bounds)
+            for name, lp in self.loops.items()
+        }
 
 
 class SISOController(QuadController):
@@ -159,18 +145,20 @@ class SISOController(QuadController):
     inner_names = ("theta", "phi", "psi", "z")
     _POS: ClassVar[dict[str, int]] = {"x": 0, "y": 1, "z": 2}
 
-    def _solve_outer(self, loop: MPCLoop, t: float, x: np.ndarray, ref: Reference) -> None:
+    def _solve_outer(self, loop: MPCLoop, t: float, x: np.ndarray, ref: ReferenceLike) -> None:
         s = self._preview(ref, t, loop)
         loop.solve(t, x, s.pos[:, self._POS[loop.name], None], self._loop_d(loop, x))
 
-    def _solve_inner(self, loops: list[MPCLoop], t: float, x: np.ndarray, ref: Reference) -> None:
+    def _solve_inner(
+        self, loops: list[MPCLoop], t: float, x: np.ndarray, ref: ReferenceLike
+    ) -> None:
         U = self.command.U.copy()
         # Previews are shared by the loops that tick now on the same horizon grid.
         tilts: dict[tuple[float, int], tuple[np.ndarray, np.ndarray]] = {}
         samples: dict[tuple[float, int], ReferenceSample] = {}
         for loop in loops:
             times = self._times(t, loop)
-            key = (loop.cfg.Ts, loop.horizon)
+            key = (loop.settings.Ts, loop.horizon)
             if loop.name in ("theta", "phi"):
                 if key not in tilts:
                     tilts[key] = self._tilt_preview(times, x[8])
@@ -182,18 +170,17 @@ class SISOController(QuadController):
                 r = s.yaw[:, None] if loop.name == "psi" else s.pos[:, 2, None]
             sol = loop.solve(t, x, r, self._loop_d(loop, x))
             U[INPUT_NAMES.index(loop.model.inputs[0])] = sol.u0[0]
-        if self.cfg.mixer == "priority":
+        if self.settings.mixer == "priority":
             w, sat = self.quad.mix_prioritized(U)
             self.command = Command(t, self.quad.M @ w, w, sat)
         else:
             self._hold(self.quad.mix(U), t)
 
-
     def _tilt_preview(self, times: np.ndarray, psi: float) -> tuple[np.ndarray, np.ndarray]:
         """Pitch and roll references from the x and y plans at the given times."""
         tx = self.loops["x"].plan_at(times)[:, 0]
         ty = self.loops["y"].plan_at(times)[:, 0]
-        return yaw_rotate(tx, ty, psi) if self.cfg.yaw_compensation else (tx, ty)
+        return yaw_rotate(tx, ty, psi) if self.settings.yaw_compensation else (tx, ty)
 
 
 class CascadeController(QuadController):
@@ -202,22 +189,47 @@ class CascadeController(QuadController):
     outer_names = ("outer",)
     inner_names = ("inner",)
 
-    def _solve_outer(self, loop: MPCLoop, t: float, x: np.ndarray, ref: Reference) -> None:
+    def _solve_outer(self, loop: MPCLoop, t: float, x: np.ndarray, ref: ReferenceLike) -> None:
         s = self._preview(ref, t, loop)
         loop.solve(t, x, s.pos, self._loop_d(loop, x))
 
-    def _solve_inner(self, loops: list[MPCLoop], t: float, x: np.ndarray, ref: Reference) -> None:
+    def _solve_inner(
+        self, loops: list[MPCLoop], t: float, x: np.ndarray, ref: ReferenceLike
+    ) -> None:
         (loop,) = loops
         plan = self.loops["outer"].plan_at(self._times(t, loop))  # columns θ, φ, ż
         tx, ty = plan[:, 0], plan[:, 1]
-        if self.cfg.yaw_compensation:
+        if self.settings.yaw_compensation:
             tx, ty = yaw_rotate(tx, ty, x[8])
         r = np.column_stack([plan[:, 2], ty, tx, self._preview(ref, t, loop).yaw])
         sol = loop.solve(t, x, r, self._loop_d(loop, x))
         self._hold(sol.u0, t)
 
 
-def build_controller_from_config(quad: Quadrotor, cfg: ControllerConfig) -> QuadController:
-    """The architecture ``cfg.architecture`` for the vehicle ``quad``."""
-    cls = SISOController if cfg.architecture == "siso" else CascadeController
-    return cls(quad, cfg)
+def build_controller(
+    vehicle: QuadParams | Quadrotor, settings: ControllerSettings | None = None
+) -> QuadController:
+    """The controller ``settings`` describe (default: the thesis' SISO scheme) for a vehicle.
+
+    Parameters
+    ----------
+    vehicle : QuadParams or Quadrotor
+        The vehicle the controller's models are derived from.
+    settings : ControllerSettings, optional
+        Architecture, loops, estimator; :meth:`ControllerSettings.thesis` gives the thesis'.
+
+    Examples
+    --------
+    >>> from quadmpc.model import QuadParams
+    >>> ctrl = build_controller(QuadParams.preset("thesis"), ControllerSettings.thesis("siso"))
+    >>> round(ctrl.base_period, 6)
+    0.1
+    """
+    quad = vehicle if isinstance(vehicle, Quadrotor) else Quadrotor(vehicle)
+    settings = ControllerSettings.thesis("siso") if settings is None else settings
+    if not isinstance(settings, ControllerSettings):
+        raise ParameterError(
+            f"settings: expected ControllerSettings, got {type(settings).__name__}"
+        )
+    cls = SISOController if settings.architecture == "siso" else CascadeController
+    return cls(quad, settings)

@@ -27,24 +27,23 @@ import numpy as np
 import scipy.linalg
 
 from quadmpc.control.loops import MPCLoop, Schedule
+from quadmpc.control.settings import EstimatorSettings
 from quadmpc.estimation import (
     DiscreteESO,
     DiscreteLuenberger,
     DisturbanceObserver,
     settling_time_pole,
 )
-from quadmpc.io.scenario import EstimatorConfig
-from quadmpc.model.dynamics import DISTURBANCE_NAMES, STATE_NAMES, Quadrotor
-from quadmpc.model.linearize import subsystem
+from quadmpc.model import DISTURBANCE_NAMES, STATE_NAMES, Quadrotor, subsystem
 
-# channel → (measured state, disturbance acceleration it estimates, states it disturbs)
+# channel → (measured state, its rate, disturbance acceleration it estimates, states it disturbs)
 _CHANNELS = {
-    "x": ("x", "ax", ("x", "vx")),
-    "y": ("y", "ay", ("y", "vy")),
-    "z": ("z", "az", ("z", "vz")),
-    "phi": ("phi", "alpha_x", ("phi", "p")),
-    "theta": ("theta", "alpha_y", ("theta", "q")),
-    "psi": ("psi", "alpha_z", ("psi", "r")),
+    "x": ("x", "vx", "ax", ("x", "vx")),
+    "y": ("y", "vy", "ay", ("y", "vy")),
+    "z": ("z", "vz", "az", ("z", "vz")),
+    "phi": ("phi", "p", "alpha_x", ("phi", "p")),
+    "theta": ("theta", "q", "alpha_y", ("theta", "q")),
+    "psi": ("psi", "r", "alpha_z", ("psi", "r")),
 }
 _BODY_INPUT = {"z": 0, "phi": 1, "theta": 2, "psi": 3}
 _RATES = ("vx", "vy", "vz", "p", "q", "r")
@@ -92,14 +91,15 @@ class ESOEstimator:
     block-diagonal observer, so a tick costs one small update whatever the channel count.
     """
 
-    def __init__(self, quad: Quadrotor, cfg: EstimatorConfig) -> None:
+    def __init__(self, quad: Quadrotor, cfg: EstimatorSettings, *, strict: bool = True) -> None:
         e = cfg.eso
         s_eso = e.k_eso * settling_time_pole(e.T_r)
         self.channels = cfg.channels
-        self.schedule = Schedule(e.Ts)
+        self.schedule = Schedule(e.Ts, "the ESO bank", strict=strict)
         self.periods = (e.Ts,)
         self._meas = [STATE_NAMES.index(_CHANNELS[c][0]) for c in self.channels]
-        self._acc = [DISTURBANCE_NAMES.index(_CHANNELS[c][1]) for c in self.channels]
+        self._rate = [STATE_NAMES.index(_CHANNELS[c][1]) for c in self.channels]
+        self._acc = [DISTURBANCE_NAMES.index(_CHANNELS[c][2]) for c in self.channels]
         blocks: list[tuple[np.ndarray, ...]] = []
         known = []
         for c in self.channels:
@@ -116,10 +116,12 @@ class ESOEstimator:
         self.skipped = 0
 
     def reset(self, t0: float, x: np.ndarray, U: np.ndarray) -> None:
-        """Start every observer at the measured value, at rest, with the known acceleration."""
+        """Start every observer at the state ``x`` (value and rate of each channel) with the
+        acceleration its model already knows (gravity for z) as total disturbance."""
         self.schedule.reset(t0)
         x_hat = np.zeros(3 * len(self.channels))
         x_hat[0::3] = x[self._meas]
+        x_hat[1::3] = x[self._rate]
         x_hat[2::3] = self._known
         self._bank.reset(x_hat)
         self.accel = np.full(6, np.nan)
@@ -152,7 +154,7 @@ class _LoopObserver:
         model = loop.model
         n = len(model.states)
         rows = sorted(
-            {model.states.index(s) for c in channels for s in _CHANNELS[c][2] if s in model.states}
+            {model.states.index(s) for c in channels for s in _CHANNELS[c][3] if s in model.states}
         )
         self.E = np.eye(n)[:, rows]
         # The known affine term enters as an input column with a constant input of 1.
@@ -176,7 +178,7 @@ class LuenbergerEstimator:
 
     periods: tuple[float, ...] = ()
 
-    def __init__(self, cfg: EstimatorConfig, loops: dict[str, MPCLoop]) -> None:
+    def __init__(self, cfg: EstimatorSettings, loops: dict[str, MPCLoop]) -> None:
         self._obs: dict[str, _LoopObserver] = {}
         for name, loop in loops.items():
             chosen = tuple(c for c in cfg.channels if c in _loop_channels(name))
@@ -221,11 +223,11 @@ def _loop_channels(loop_name: str) -> tuple[str, ...]:
 
 
 def make_estimator(
-    quad: Quadrotor, cfg: EstimatorConfig, loops: dict[str, MPCLoop]
+    quad: Quadrotor, cfg: EstimatorSettings, loops: dict[str, MPCLoop], *, strict: bool = True
 ) -> NoEstimator | ESOEstimator | LuenbergerEstimator:
-    """The estimator a scenario's ``controller.estimator`` asks for."""
+    """The estimator ``cfg`` describes, wired to the controller's ``loops``."""
     if cfg.kind == "eso":
-        return ESOEstimator(quad, cfg)
+        return ESOEstimator(quad, cfg, strict=strict)
     if cfg.kind == "luenberger":
         return LuenbergerEstimator(cfg, loops)
     return NoEstimator()

@@ -1,26 +1,62 @@
 """One MPC loop of an architecture: its subsystem, its MPC, its timing and its log.
 
-A loop is built once from a :class:`~quadmpc.scenario.LoopConfig`: the subsystem model is
-derived from the vehicle (:func:`quadmpc.linearize.subsystem`), discretized at the loop's
-sample time, and handed to :class:`~quadmpc.mpc.LinearMPC` with the weights and bounds of
-the config. Inputs whose bounds the config leaves out get the vehicle's physical limits
-(the thesis' Table 3.3 input rows: ±kf·l, [0, 4·kf], ±2·km for the "+" layout).
+A loop is built once from :class:`~quadmpc.control.settings.LoopSettings`: the subsystem
+model is derived from the vehicle (:func:`quadmpc.model.subsystem`), discretized at the
+loop's sample time, and handed to :class:`~quadmpc.mpc.LinearMPC` with the weights and
+bounds of the settings. Inputs whose bounds the settings leave out get the vehicle's
+physical limits (the thesis' Table 3.3 input rows: ±kf·l, [0, 4·kf], ±2·km for the "+"
+layout, erratum 5 of docs/conventions.md).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from types import MappingProxyType
 
 import numpy as np
 import scipy.linalg
 
-from quadmpc.io.scenario import LOOP_OUTPUTS, LOOP_SUBSYSTEM, LoopConfig
-from quadmpc.model.dynamics import INPUT_NAMES, ROTOR_NAMES, STATE_NAMES, Quadrotor
-from quadmpc.model.linearize import Subsystem, subsystem
+from quadmpc.control.settings import LoopSettings
+from quadmpc.errors import ParameterError, TimingError
+from quadmpc.model import INPUT_NAMES, ROTOR_NAMES, STATE_NAMES, SUBSYSTEMS, Quadrotor, Subsystem
+from quadmpc.model import subsystem as make_subsystem
 from quadmpc.mpc import LinearMPC, MPCSolution
 
 _TICK_EPS = 1e-9
+
+LOOP_SUBSYSTEM: Mapping[str, str] = MappingProxyType(
+    {
+        "x": "x",
+        "y": "y",
+        "z": "z",
+        "phi": "phi",
+        "theta": "theta",
+        "psi": "psi",
+        "outer": "scheme1-outer",
+        "inner": "scheme1-inner",
+    }
+)
+"""The decoupled subsystem (:data:`quadmpc.model.SUBSYSTEMS`) each loop controls."""
+
+LOOP_OUTPUTS: Mapping[str, tuple[str, ...]] = MappingProxyType(
+    {
+        "x": ("x",),
+        "y": ("y",),
+        "z": ("z",),
+        "phi": ("phi",),
+        "theta": ("theta",),
+        "psi": ("psi",),
+        "outer": ("x", "y", "z"),
+        "inner": ("vz", "phi", "theta", "psi"),
+    }
+)
+"""The states each loop tracks (its MPC outputs)."""
+
+
+def loop_model_names(loop: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """``(states, inputs)`` of a loop's model."""
+    return SUBSYSTEMS[LOOP_SUBSYSTEM[loop]]
 
 
 def input_limits(quad: Quadrotor) -> dict[str, tuple[float, float]]:
@@ -33,19 +69,70 @@ def input_limits(quad: Quadrotor) -> dict[str, tuple[float, float]]:
     lo = np.minimum(quad.M * p.w_min, quad.M * p.w_max).sum(axis=1)
     hi = np.maximum(quad.M * p.w_min, quad.M * p.w_max).sum(axis=1)
     limits = {name: (p.w_min, p.w_max) for name in ROTOR_NAMES}
-    limits.update({name: (lo[i], hi[i]) for i, name in enumerate(INPUT_NAMES)})
+    limits.update({name: (float(lo[i]), float(hi[i])) for i, name in enumerate(INPUT_NAMES)})
     return limits
+
+
+def check_loop(name: str, settings: LoopSettings, quad: Quadrotor) -> None:
+    """Check a loop's settings against its model and the vehicle, without building it.
+
+    Bound names must be states or inputs of the loop's model, rate bounds inputs; every
+    virtual input (a state commanded to an inner loop) must be bounded; ``Q``/``R`` lists
+    must have one weight per output / input; input bounds must overlap the vehicle's limits.
+
+    Raises
+    ------
+    ParameterError
+        Naming ``loops.<name>.<field>``.
+    """
+    if name not in LOOP_SUBSYSTEM:
+        raise ParameterError(f"loops: unknown loop {name!r}; known: {', '.join(LOOP_SUBSYSTEM)}")
+    states, inputs = loop_model_names(name)
+    where = f"loops.{name}"
+    for key in settings.bounds:
+        if key not in states and key not in inputs:
+            raise ParameterError(
+                f"{where}.bounds: unknown name {key!r}; allowed: {', '.join(states + inputs)}"
+            )
+    for key in settings.rate_bounds:
+        if key not in inputs:
+            raise ParameterError(
+                f"{where}.rate_bounds: unknown input {key!r}; allowed: {', '.join(inputs)}"
+            )
+    for key in inputs:
+        if key in STATE_NAMES and key not in settings.bounds:
+            raise ParameterError(
+                f"{where}.bounds.{key}: required — {key} is a virtual input "
+                "(a command to an inner loop) and has no physical limit"
+            )
+    for wname, weights, count in (
+        ("Q", settings.Q, len(LOOP_OUTPUTS[name])),
+        ("R", settings.R, len(inputs)),
+    ):
+        if isinstance(weights, tuple) and len(weights) != count:
+            raise ParameterError(f"{where}.{wname}: expected {count} weights, got {len(weights)}")
+    limits = input_limits(quad)
+    for key, (lo, hi) in settings.bounds.items():
+        if key in limits and (lo > limits[key][1] or hi < limits[key][0]):
+            raise ParameterError(
+                f"{where}.bounds.{key}: [{lo:g}, {hi:g}] lies outside the vehicle's limits "
+                f"[{limits[key][0]:.6g}, {limits[key][1]:.6g}]"
+            )
 
 
 class Schedule:
     """Ticks at exactly ``t0 + k·period`` (integer counter from the time, no drift).
 
-    Called at least once per period it ticks at every ``k``; called less often it ticks
-    at the latest due ``k`` and counts the ticks it had to skip in :attr:`skipped`.
+    Called at every tick time (or more often) it ticks at every ``k``. A call that finds
+    ticks missed, or a tick served later than its time, is an incompatible call period: in
+    ``strict`` mode it raises :class:`~quadmpc.errors.TimingError`; otherwise it ticks at
+    the latest due ``k`` and counts the ticks it had to skip in :attr:`skipped`.
     """
 
-    def __init__(self, period: float) -> None:
+    def __init__(self, period: float, owner: str, *, strict: bool = True) -> None:
         self.period = period
+        self.owner = owner
+        self.strict = strict
         self.reset(0.0)
 
     def reset(self, t0: float) -> None:
@@ -57,50 +144,123 @@ class Schedule:
 
     def due(self, t: float) -> bool:
         """True (and the tick is consumed) when a tick time not yet served has been reached."""
-        k = math.floor((t - self.t0) / self.period + _TICK_EPS * max(1.0, abs(t)))
+        phase = (t - self.t0) / self.period
+        k = math.floor(phase + _TICK_EPS * max(1.0, abs(t)))
         if k < self.count:
             return False
+        if self.strict and (k > self.count or phase - k > 1e-6):
+            tick = self.t0 + self.count * self.period
+            raise TimingError(
+                f"{self.owner} (period {self.period:g} s) was due at t = {tick:.6g} s but "
+                f"update() was called at t = {t:.6g} s: call update() at every multiple of the "
+                "controller's base_period (or a divisor of it), or build the controller "
+                "with timing='lenient'"
+            )
         self.skipped += k - self.count
         self.count = k + 1
         self.last_tick = self.t0 + k * self.period
         return True
 
 
-@dataclass
 class LoopLog:
-    """Per-tick record of one MPC loop (lists, turned into arrays by the simulator)."""
+    """Per-solve record of one MPC loop in preallocated arrays, optionally bounded.
 
-    t: list[float] = field(default_factory=list)
-    ref: list[np.ndarray] = field(default_factory=list)
-    u: list[np.ndarray] = field(default_factory=list)
-    status: list[str] = field(default_factory=list)
-    fallback: list[str] = field(default_factory=list)
-    solve_time: list[float] = field(default_factory=list)
-    iterations: list[int] = field(default_factory=list)
-    slack: list[float] = field(default_factory=list)
+    Parameters
+    ----------
+    n_ref, n_u : int
+        Widths of the logged reference and input.
+    limit : int or None
+        ``None`` keeps every record; ``0`` keeps none; ``n`` the latest ``n`` (a ring buffer).
+    """
+
+    _CHUNK = 256
+
+    def __init__(self, n_ref: int, n_u: int, limit: int | None = None) -> None:
+        self._n_ref, self._n_u, self.limit = n_ref, n_u, limit
+        self.clear()
+
+    def clear(self) -> None:
+        """Forget every record."""
+        cap = 0 if self.limit == 0 else min(self._CHUNK, self.limit or self._CHUNK)
+        self._alloc(cap)
+        self._count = 0  # records written in total
+
+    def _alloc(self, cap: int) -> None:
+        self._t = np.empty(cap)
+        self._ref = np.empty((cap, self._n_ref))
+        self._u = np.empty((cap, self._n_u))
+        self._status = np.empty(cap, dtype=object)
+        self._fallback = np.empty(cap, dtype=object)
+        self._solve_time = np.empty(cap)
+        self._iterations = np.empty(cap, dtype=int)
+        self._slack = np.empty(cap)
+
+    def _grow(self) -> None:
+        old = self.arrays_raw()
+        cap = self._t.size * 2 or self._CHUNK
+        if self.limit is not None:
+            cap = min(cap, self.limit)
+        self._alloc(cap)
+        n = old[0].size
+        for dst, src in zip(self._columns(), old, strict=True):
+            dst[:n] = src
+
+    def _columns(self) -> tuple[np.ndarray, ...]:
+        return (
+            self._t,
+            self._ref,
+            self._u,
+            self._status,
+            self._fallback,
+            self._solve_time,
+            self._iterations,
+            self._slack,
+        )
 
     def record(self, t: float, ref: np.ndarray, sol: MPCSolution) -> None:
-        """Append one solve."""
-        self.t.append(t)
-        self.ref.append(ref)
-        self.u.append(sol.u0)
-        self.status.append(str(sol.status.value))
-        self.fallback.append(sol.fallback or "")
-        self.solve_time.append(sol.solve_time)
-        self.iterations.append(sol.iterations)
-        self.slack.append(float(np.max(sol.slack)) if sol.slack.size else 0.0)
+        """Append one solve (overwriting the oldest when the limit is reached)."""
+        if self.limit == 0:
+            self._count += 1
+            return
+        cap = self._t.size
+        if self._count >= cap and (self.limit is None or cap < self.limit):
+            self._grow()
+            cap = self._t.size
+        i = self._count % cap
+        self._t[i] = t
+        self._ref[i] = ref
+        self._u[i] = sol.u0
+        self._status[i] = sol.status.value
+        self._fallback[i] = sol.fallback or ""
+        self._solve_time[i] = sol.solve_time
+        self._iterations[i] = sol.iterations
+        self._slack[i] = float(np.max(sol.slack)) if sol.slack.size else 0.0
+        self._count += 1
+
+    @property
+    def total(self) -> int:
+        """Solves recorded since the last :meth:`clear`, including any overwritten."""
+        return self._count
+
+    def arrays_raw(self) -> tuple[np.ndarray, ...]:
+        """The kept records in chronological order, as the internal column tuple."""
+        cap = self._t.size
+        n = min(self._count, cap)
+        order = np.arange(n) if self._count <= cap else (np.arange(n) + self._count) % cap
+        return tuple(col[order] for col in self._columns())
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """The log as arrays."""
+        """The kept records as named arrays (chronological)."""
+        t, ref, u, status, fallback, solve_time, iterations, slack = self.arrays_raw()
         return {
-            "t": np.asarray(self.t, dtype=float),
-            "ref": np.asarray(self.ref, dtype=float),
-            "u": np.asarray(self.u, dtype=float),
-            "status": np.asarray(self.status, dtype=str),
-            "fallback": np.asarray(self.fallback, dtype=str),
-            "solve_time": np.asarray(self.solve_time, dtype=float),
-            "iterations": np.asarray(self.iterations, dtype=int),
-            "slack": np.asarray(self.slack, dtype=float),
+            "t": t,
+            "ref": ref,
+            "u": u,
+            "status": status.astype(str),
+            "fallback": fallback.astype(str),
+            "solve_time": solve_time,
+            "iterations": iterations,
+            "slack": slack,
         }
 
 
@@ -111,6 +271,7 @@ class MPCLoop:
     ----------
     name : str
         Loop name (``"x"``, ``"theta"``, ``"outer"``, …).
+    settings : LoopSettings
     model : Subsystem
         The discretized subsystem (3.17–3.24).
     mpc : LinearMPC
@@ -120,15 +281,24 @@ class MPCLoop:
     log : LoopLog
     """
 
-    def __init__(self, name: str, cfg: LoopConfig, quad: Quadrotor) -> None:
+    def __init__(
+        self,
+        name: str,
+        settings: LoopSettings,
+        quad: Quadrotor,
+        *,
+        log_limit: int | None = None,
+        strict_timing: bool = True,
+    ) -> None:
+        check_loop(name, settings, quad)
         self.name = name
-        self.cfg = cfg
-        self.model: Subsystem = subsystem(quad, LOOP_SUBSYSTEM[name], cfg.Ts)
+        self.settings = settings
+        self.model: Subsystem = make_subsystem(quad, LOOP_SUBSYSTEM[name], settings.Ts)
         self.state_index = self.model.state_index(STATE_NAMES)
         states, inputs = self.model.states, self.model.inputs
-        outputs = LOOP_OUTPUTS[name]
-        C = np.zeros((len(outputs), len(states)))
-        for i, out in enumerate(outputs):
+        self.outputs = LOOP_OUTPUTS[name]
+        C = np.zeros((len(self.outputs), len(states)))
+        for i, out in enumerate(self.outputs):
             C[i, states.index(out)] = 1.0
         limits = input_limits(quad)
         u_lo = np.array([limits.get(u, (-np.inf, np.inf))[0] for u in inputs])
@@ -137,23 +307,23 @@ class MPCLoop:
         du_hi = np.full(len(inputs), np.inf)
         x_lo = np.full(len(states), -np.inf)
         x_hi = np.full(len(states), np.inf)
-        for key, (lo, hi) in cfg.bounds.items():
+        for key, (lo, hi) in settings.bounds.items():
             if key in inputs:
                 j = inputs.index(key)
                 u_lo[j], u_hi[j] = max(lo, u_lo[j]), min(hi, u_hi[j])
             else:
                 j = states.index(key)
                 x_lo[j], x_hi[j] = lo, hi
-        for key, (lo, hi) in cfg.rate_bounds.items():
+        for key, (lo, hi) in settings.rate_bounds.items():
             j = inputs.index(key)
             du_lo[j], du_hi[j] = lo, hi
-        Q = np.diag(np.broadcast_to(np.asarray(cfg.Q, dtype=float), (len(outputs),)))
-        R = np.diag(np.broadcast_to(np.asarray(cfg.R, dtype=float), (len(inputs),)))
-        N, P, Nu = cfg.N, None, cfg.Nu
-        if cfg.law == "lqr" or cfg.terminal == "dare":
+        Q = np.diag(np.broadcast_to(np.asarray(settings.Q, dtype=float), (len(self.outputs),)))
+        R = np.diag(np.broadcast_to(np.asarray(settings.R, dtype=float), (len(inputs),)))
+        N, P, Nu = settings.N, None, settings.Nu
+        if settings.law == "lqr" or settings.terminal == "dare":
             # The infinite-horizon cost-to-go of the unconstrained loop (DARE).
             P = scipy.linalg.solve_discrete_are(self.model.Ad, self.model.Bd, C.T @ Q @ C, R)
-        if cfg.law == "lqr":
+        if settings.law == "lqr":
             # Saturated LQR baseline: one step with the DARE terminal weight is the
             # infinite-horizon LQR law (clipped to the input and rate bounds); no state bounds.
             N, Nu = 1, None
@@ -174,7 +344,7 @@ class MPCLoop:
             du_max=du_hi if np.isfinite(du_hi).any() else None,
             x_min=x_lo,
             x_max=x_hi,
-            soft=cfg.soft,
+            soft=settings.soft,
             on_nonfinite="fallback",
         )
         # Where each input's applied value comes from: ("U"|"w", index), or None for a
@@ -187,16 +357,16 @@ class MPCLoop:
             else None
             for u in inputs
         ]
-        self.schedule = Schedule(cfg.Ts)
-        self.preview_offsets = cfg.Ts * np.arange(1, N + 1)
-        self.log = LoopLog()
+        self.schedule = Schedule(settings.Ts, f"loop {name!r}", strict=strict_timing)
+        self.preview_offsets = settings.Ts * np.arange(1, N + 1)
+        self.log = LoopLog(len(self.outputs), len(inputs), log_limit)
         self.solution: MPCSolution | None = None
 
     def reset(self, t0: float) -> None:
         """Restart timing, MPC warm start and log."""
         self.schedule.reset(t0)
         self.mpc.reset()
-        self.log = LoopLog()
+        self.log.clear()
         self.solution = None
 
     def solve(self, t: float, x: np.ndarray, ref: np.ndarray, d: np.ndarray) -> MPCSolution:
@@ -225,5 +395,5 @@ class MPCLoop:
         sol = self.solution
         if sol is None:
             raise RuntimeError(f"loop {self.name}: no plan yet")
-        k = np.floor((times - self.schedule.last_tick) / self.cfg.Ts + 1e-9).astype(int)
+        k = np.floor((times - self.schedule.last_tick) / self.settings.Ts + 1e-9).astype(int)
         return sol.u[np.clip(k, 0, sol.u.shape[0] - 1)]

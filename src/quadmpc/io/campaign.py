@@ -80,14 +80,13 @@ from quadmpc.io.files import (
 )
 from quadmpc.io.scenario import (
     NAME_PATTERN,
-    QuadrotorScenario,
     format_validation_error,
     load_scenario,
     read_scenario_file,
     safe_load_yaml,
     scenario_from_dict,
 )
-from quadmpc.simulation.simulator import Termination, simulate
+from quadmpc.result import Termination
 
 CAMPAIGN_FILE = "campaign.yaml"
 RESULTS_DIR = "results"
@@ -391,11 +390,6 @@ def _expand(spec: CampaignSpec) -> Iterator[Run]:
                 scenario = load_scenario(spec.scenario, copy.deepcopy(overrides))
             except ConfigError as exc:
                 raise ConfigError(f"run {where!r}: {exc}") from None
-            if not isinstance(scenario, QuadrotorScenario):
-                raise ConfigError(
-                    f"scenario: {spec.scenario!r} is an LADRC experiment; campaigns run "
-                    "quadrotor scenarios"
-                )
             resolved = scenario.to_dict()
             digest = hashlib.sha256(json.dumps(resolved, sort_keys=True).encode()).hexdigest()
             run_id = f"{slug or _slug(spec.name)}-s{scenario.seed}-{digest[:_HASH_CHARS]}"
@@ -442,7 +436,7 @@ def execute_run(
     sc = None
     try:
         sc = scenario_from_dict(scenario)
-        result = simulate(sc)
+        result = sc.run()
         if result.termination is Termination.INTERRUPTED:
             raise KeyboardInterrupt  # a cut-short run is not a result: never saved as done
         outcome = {
@@ -451,7 +445,7 @@ def execute_run(
             "metrics": select_metrics(result.metrics, metrics),
         }
         if save_dir is not None:
-            save_result(result, Path(save_dir))
+            save_result(result, Path(save_dir), scenario=sc)
     except Exception as exc:
         if save_dir is not None and sc is not None:
             write_failure(Path(save_dir), sc, exc, stage="campaign run")

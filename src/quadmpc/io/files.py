@@ -3,13 +3,13 @@
 A saved run is a folder holding
 
 * ``scenario.yaml`` — the fully resolved scenario (loads back with
-  :func:`quadmpc.scenario.load_scenario`);
-* ``timeseries.parquet`` (and ``timeseries.csv`` on request) — the plant-rate columns of
-  :meth:`quadmpc.sim.SimResult.columns`, or for an LADRC experiment one row per sample and run;
-* ``loops.parquet`` — per MPC loop, one row per solve (reference, input, solver status,
-  fallback, solve time, iterations, slack);
-* ``metrics.json`` — why the run stopped (``termination``, ``message``), wall-clock timing
-  and the figures of merit;
+  :func:`quadmpc.io.load_scenario`);
+* ``timeseries.parquet`` (and ``timeseries.csv`` on request) — the result's
+  :meth:`~quadmpc.result.RunResult.columns`;
+* one Parquet file per further table of the result (``loops.parquet`` for a flight: one row
+  per solve of every loop);
+* ``metrics.json`` — the kind of result, why the run stopped (``termination``, ``message``),
+  wall-clock timing, the figures of merit and the ``info`` that rebuilds the result;
 * the figures as PNG and PDF (:func:`save_figures`).
 
 Every file is first written to a hidden temporary file in the same folder and then renamed
@@ -25,9 +25,8 @@ import json
 import math
 import os
 import secrets
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
-from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
 from typing import Any
@@ -36,67 +35,20 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from quadmpc.adrc.controller import SecondOrderProcess
-from quadmpc.adrc.experiments import LoopResult
+from quadmpc.adrc import LadrcResult
 from quadmpc.errors import ConfigError
-from quadmpc.io.scenario import (
-    LOOP_OUTPUTS,
-    LOOP_SUBSYSTEM,
-    LadrcScenario,
-    QuadrotorScenario,
-    read_scenario_file,
-    scenario_from_dict,
-)
-from quadmpc.model.dynamics import DISTURBANCE_NAMES, INPUT_NAMES, ROTOR_NAMES, STATE_NAMES
-from quadmpc.model.linearize import SUBSYSTEMS
-from quadmpc.simulation.simulator import SimResult, Termination
+from quadmpc.io.scenario import Scenario, read_scenario_file, scenario_from_dict
+from quadmpc.result import RunResult
+from quadmpc.simulation import SimResult
 
 SCENARIO_FILE = "scenario.yaml"
 TIMESERIES_FILE = "timeseries.parquet"
 TIMESERIES_CSV = "timeseries.csv"
-LOOPS_FILE = "loops.parquet"
 METRICS_FILE = "metrics.json"
 FIGURE_FORMATS = ("png", "pdf")
 
-#: Columns of an LADRC experiment's time series (see :class:`~quadmpc.adrc_examples.LoopResult`).
-LADRC_COLUMNS = ("t", "r", "y", "y_hat", "u", "d", "f", "f_hat")
-_LOOP_SCALARS = ("t", "status", "fallback", "solve_time", "iterations", "slack")
-
-
-@dataclass(eq=False)
-class LadrcResult:
-    """The runs of one LADRC scenario (one run, or a robustness family).
-
-    Attributes
-    ----------
-    scenario : LadrcScenario
-    runs : list of LoopResult
-    """
-
-    scenario: LadrcScenario
-    runs: list[LoopResult]
-
-    @property
-    def termination(self) -> Termination:
-        """``DIVERGED`` if any run diverged, else ``COMPLETED``."""
-        diverged = any(run.metrics.get("diverged", 0.0) for run in self.runs)
-        return Termination.DIVERGED if diverged else Termination.COMPLETED
-
-    @property
-    def message(self) -> str:
-        """Which runs diverged, or ``"completed"``."""
-        bad = [run.name for run in self.runs if run.metrics.get("diverged", 0.0)]
-        return f"diverged: {', '.join(bad)}" if bad else "completed"
-
-    @property
-    def metrics(self) -> dict[str, Any]:
-        """The run's metrics; by run name if there are several."""
-        if len(self.runs) == 1:
-            return dict(self.runs[0].metrics)
-        return {run.name: dict(run.metrics) for run in self.runs}
-
-
-Result = SimResult | LadrcResult
+#: The result classes a saved folder can hold, by their ``kind``.
+RESULT_KINDS: dict[str, Any] = {cls.kind: cls for cls in (SimResult, LadrcResult)}
 
 
 # -- writing ---------------------------------------------------------------------------------
@@ -156,7 +108,7 @@ def write_json(folder: Path, name: str, data: Mapping[str, Any]) -> Path:
     return write_text(folder, name, text + "\n")
 
 
-def write_scenario(folder: Path, scenario: QuadrotorScenario | LadrcScenario) -> Path:
+def write_scenario(folder: Path, scenario: Scenario) -> Path:
     """Write the fully resolved scenario as ``scenario.yaml``."""
     text = yaml.safe_dump(scenario.to_dict(), sort_keys=False, allow_unicode=True)
     return write_text(folder, SCENARIO_FILE, text)
@@ -172,60 +124,32 @@ def write_table(folder: Path, name: str, frame: pd.DataFrame) -> Path:
     return final
 
 
-def _loop_frame(loops: Mapping[str, Mapping[str, np.ndarray]]) -> pd.DataFrame:
-    """One row per solve of every loop; reference and input columns named by the schema."""
-    frames = []
-    for loop, log in loops.items():
-        cols: dict[str, Any] = {"loop": np.full(len(log["t"]), loop)}
-        cols.update({key: log[key] for key in _LOOP_SCALARS})
-        inputs = SUBSYSTEMS[LOOP_SUBSYSTEM[loop]][1]
-        for prefix, names in (("ref_", LOOP_OUTPUTS[loop]), ("u_", inputs)):
-            arr = np.reshape(log[prefix.rstrip("_")], (len(log["t"]), len(names)))
-            cols.update({prefix + n: arr[:, i] for i, n in enumerate(names)})
-        frames.append(pd.DataFrame(cols))
-    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
-
-
-def _ladrc_frame(runs: Sequence[LoopResult]) -> pd.DataFrame:
-    frames = [
-        pd.DataFrame({"run": run.name} | {c: getattr(run, c) for c in LADRC_COLUMNS})
-        for run in runs
-    ]
-    return pd.concat(frames, ignore_index=True)
-
-
-def status_record(result: Result) -> dict[str, Any]:
-    """What ``metrics.json`` holds: scenario name, termination, message, timing, metrics."""
-    record: dict[str, Any] = {
-        "scenario": result.scenario.name,
-        "kind": result.scenario.kind,
+def status_record(result: RunResult) -> dict[str, Any]:
+    """What ``metrics.json`` holds: kind, name, termination, message, timing, metrics, info."""
+    return {
+        "scenario": result.name,
+        "kind": result.kind,
         "termination": result.termination.value,
         "message": result.message,
+        "timing": dict(getattr(result, "timing", {})),
+        "metrics": result.metrics,
+        "info": result.info(),
     }
-    if isinstance(result, SimResult):
-        record["timing"] = result.timing
-    else:
-        record["runs"] = [
-            {
-                "name": run.name,
-                "process": {"K": run.process.K, "D": run.process.D, "T": run.process.T},
-                "settings": run.settings,
-            }
-            for run in result.runs
-        ]
-    record["metrics"] = result.metrics
-    return record
 
 
-def save_result(result: Result, out_dir: Path, *, csv: bool = False) -> list[Path]:
-    """Write a run's scenario, time series, loop logs and metrics into ``out_dir``.
+def save_result(
+    result: RunResult, out_dir: Path, *, scenario: Scenario | None = None, csv: bool = False
+) -> list[Path]:
+    """Write a run's scenario, time series, tables and metrics into ``out_dir``.
 
     Parameters
     ----------
     result
-        A :class:`~quadmpc.sim.SimResult` or an :class:`LadrcResult`.
+        Any :class:`~quadmpc.result.RunResult`.
     out_dir
         The run's folder (created if missing).
+    scenario
+        The scenario that was run, written as ``scenario.yaml`` (omitted if None).
     csv
         Also write the time series as ``timeseries.csv``.
 
@@ -237,24 +161,20 @@ def save_result(result: Result, out_dir: Path, *, csv: bool = False) -> list[Pat
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    written = [write_scenario(out_dir, result.scenario)]
-    if isinstance(result, SimResult):
-        series = result.to_pandas()
-        loops: pd.DataFrame | None = _loop_frame(result.loops)
-    else:
-        series, loops = _ladrc_frame(result.runs), None
+    written = [] if scenario is None else [write_scenario(out_dir, scenario)]
+    series = result.to_pandas()
     written.append(write_table(out_dir, TIMESERIES_FILE, series))
     if csv:
         written.append(write_table(out_dir, TIMESERIES_CSV, series))
-    if loops is not None:
-        written.append(write_table(out_dir, LOOPS_FILE, loops))
+    for stem, table in result.tables().items():
+        written.append(write_table(out_dir, f"{stem}.parquet", table))
     written.append(write_json(out_dir, METRICS_FILE, status_record(result)))
     return written
 
 
 def write_failure(
     out_dir: Path,
-    scenario: QuadrotorScenario | LadrcScenario,
+    scenario: Scenario,
     error: BaseException,
     *,
     stage: str,
@@ -309,28 +229,10 @@ def _read_table(path: Path) -> pd.DataFrame:
     return pd.read_parquet(path, engine="pyarrow")
 
 
-def _stack(frame: pd.DataFrame, names: Sequence[str], prefix: str = "") -> np.ndarray:
-    return np.column_stack([frame[prefix + n].to_numpy() for n in names])
-
-
-def _loops_from_frame(frame: pd.DataFrame) -> dict[str, dict[str, np.ndarray]]:
-    loops = {}
-    for loop in dict.fromkeys(frame["loop"]):
-        part = frame[frame["loop"] == loop]
-        log = {key: part[key].to_numpy() for key in _LOOP_SCALARS}
-        log["status"] = log["status"].astype(str)
-        log["fallback"] = log["fallback"].astype(str)
-        log["ref"] = _stack(part, LOOP_OUTPUTS[loop], "ref_")
-        log["u"] = _stack(part, SUBSYSTEMS[LOOP_SUBSYSTEM[loop]][1], "u_")
-        loops[str(loop)] = log
-    return loops
-
-
-def load_result(folder: Path) -> Result:
+def load_result(folder: Path) -> RunResult:
     """Rebuild a saved run from its folder, without simulating.
 
-    The returned :class:`~quadmpc.sim.SimResult` (or :class:`LadrcResult`) carries the
-    saved metrics, termination and message.
+    The returned result carries the saved metrics, termination and message.
 
     Raises
     ------
@@ -340,8 +242,8 @@ def load_result(folder: Path) -> Result:
     folder = Path(folder)
     if not folder.is_dir():
         raise ConfigError(f"{folder}: no such folder")
-    if not (folder / SCENARIO_FILE).is_file():
-        raise ConfigError(f"{folder}: not a saved run (no {SCENARIO_FILE})")
+    if not (folder / METRICS_FILE).is_file():
+        raise ConfigError(f"{folder}: not a saved run (no {METRICS_FILE})")
     try:
         return _load_result(folder)
     except ConfigError:
@@ -352,46 +254,26 @@ def load_result(folder: Path) -> Result:
         ) from None
 
 
-def _load_result(folder: Path) -> Result:
-    """:func:`load_result` once the folder is known to hold a scenario file."""
-    scenario = scenario_from_dict(read_scenario_file(folder / SCENARIO_FILE))
+def _load_result(folder: Path) -> RunResult:
+    """:func:`load_result` once the folder is known to hold a metrics file."""
     status = restore_floats(read_json(folder / METRICS_FILE))
     if status.get("termination") == "error":
         raise ConfigError(f"{folder}: the run did not finish ({status.get('message')})")
+    kind = status.get("kind")
+    if kind not in RESULT_KINDS:
+        raise ConfigError(f"{folder}: unknown result kind {kind!r}")
+    tables = {
+        path.stem: _read_table(path)
+        for path in sorted(folder.glob("*.parquet"))
+        if path.name != TIMESERIES_FILE
+    }
     series = _read_table(folder / TIMESERIES_FILE)
-    metrics = status["metrics"]
-    if isinstance(scenario, LadrcScenario):
-        infos = status["runs"]
-        per_run = [metrics] if len(infos) == 1 else [metrics[info["name"]] for info in infos]
-        runs = [
-            LoopResult(
-                info["name"],
-                *(series.loc[series["run"] == info["name"], c].to_numpy() for c in LADRC_COLUMNS),
-                process=SecondOrderProcess(**info["process"]),
-                settings=info["settings"],
-                metrics=run_metrics,
-            )
-            for info, run_metrics in zip(infos, per_run, strict=True)
-        ]
-        return LadrcResult(scenario, runs)
-    result = SimResult(
-        scenario=scenario,
-        t=series["t"].to_numpy(),
-        x=_stack(series, STATE_NAMES),
-        U=_stack(series, INPUT_NAMES),
-        w=_stack(series, ROTOR_NAMES),
-        saturated=_stack(series, ROTOR_NAMES, "sat_"),
-        d_true=_stack(series, DISTURBANCE_NAMES, "d_"),
-        d_est=_stack(series, DISTURBANCE_NAMES, "dhat_"),
-        ref_pos=_stack(series, ("x", "y", "z"), "ref_"),
-        ref_yaw=series["ref_psi"].to_numpy(),
-        loops=_loops_from_frame(_read_table(folder / LOOPS_FILE)),
-        termination=Termination(status["termination"]),
-        message=status["message"],
-        timing=status.get("timing", {}),
-    )
-    result.__dict__["metrics"] = metrics  # fills the cached property: no recomputation
-    return result
+    return RESULT_KINDS[kind].from_saved(status["info"], series, tables, status)
+
+
+def load_scenario_of(folder: Path) -> Scenario:
+    """The scenario a saved run was made from (its ``scenario.yaml``)."""
+    return scenario_from_dict(read_scenario_file(Path(folder) / SCENARIO_FILE))
 
 
 def restore_floats(value: Any) -> Any:

@@ -15,14 +15,16 @@ overrides address any field by its dotted path (``controller.loops.x.N=20``).
 from __future__ import annotations
 
 import copy
+import inspect
 import math
 import re
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
+import numpy as np
 import yaml
 from pydantic import (
     BaseModel,
@@ -30,14 +32,35 @@ from pydantic import (
     ConfigDict,
     Field,
     ValidationError,
-    field_validator,
     model_validator,
 )
 
+from quadmpc.adrc import EXPERIMENTS, LadrcResult
+from quadmpc.control import (
+    ControllerSettings,
+    ESOSettings,
+    EstimatorSettings,
+    LoopSettings,
+    LuenbergerSettings,
+    QuadController,
+    build_controller,
+    settings_to_dict,
+    thesis_loops,
+)
+from quadmpc.control.loops import check_loop
 from quadmpc.errors import ConfigError, ParameterError
-from quadmpc.model.dynamics import STATE_NAMES
-from quadmpc.model.linearize import SUBSYSTEMS
-from quadmpc.model.params import QuadParams
+from quadmpc.model import QuadParams, Quadrotor
+from quadmpc.references import ReferenceLike, make_reference
+from quadmpc.simulation import (
+    Envelope,
+    MotorFault,
+    Plant,
+    SensorSuite,
+    SimResult,
+    make_disturbance,
+    simulate,
+)
+from quadmpc.simulation.disturbances import Disturbance
 
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]*$"
 MAX_PLANT_STEPS = 1e7  # a 2.8 h flight at 1 ms; its log is about 2.6 GB
@@ -108,33 +131,52 @@ class VehicleConfig(_Model):
         return _with_fields(QuadParams.preset(self.preset), self.overrides)
 
 
-class NoiseConfig(_Model):
-    """Standard deviations of white Gaussian noise on the measured state (full-state
-    measurement). The controllers see the noisy state; metrics use the true one."""
+class SensorConfig(_Model):
+    """One sensor (:class:`~quadmpc.simulation.Sensor`); unset fields keep the preset's."""
 
-    position: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.0
-    """On x, y, z (m)."""
-    velocity: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.0
-    """On vx, vy, vz (m/s)."""
-    angle: Annotated[Quantity, Field(ge=0)] = 0.0
-    """On φ, θ, ψ (rad or "… deg")."""
-    rate: Annotated[Quantity, Field(ge=0)] = 0.0
-    """On p, q, r (rad/s or "… deg/s")."""
+    rate: PosFloat | None = None
+    """Sample rate (Hz)."""
+    noise: Annotated[Quantity, Field(ge=0)] | tuple[Quantity, Quantity, Quantity] | None = None
+    """Standard deviation per sample (m, m/s, rad or "… deg", rad/s or "… deg/s")."""
+    bias: Quantity | tuple[Quantity, Quantity, Quantity] | None = None
+    """Constant offset."""
+    delay: Annotated[float, Field(ge=0, allow_inf_nan=False)] | None = None
+    """Latency (s)."""
 
-    def std(self) -> list[float]:
-        """Per-state standard deviations in the order of the plant state."""
-        return [self.position] * 3 + [self.velocity] * 3 + [self.angle] * 3 + [self.rate] * 3
+
+class SensorsConfig(_Model):
+    """What the controllers measure (:class:`~quadmpc.simulation.SensorSuite`): a preset
+    (``ideal``, ``motion-capture``, ``noisy``, ``gps``) and per-sensor changes."""
+
+    preset: Literal["ideal", "motion-capture", "noisy", "gps"] = "ideal"
+    position: SensorConfig | None = None
+    velocity: SensorConfig | None = None
+    attitude: SensorConfig | None = None
+    rate: SensorConfig | None = None
+
+    def suite(self) -> SensorSuite:
+        """The sensor suite."""
+        changes = {
+            group: {k: v for k, v in cfg.model_dump().items() if v is not None}
+            for group in ("position", "velocity", "attitude", "rate")
+            if (cfg := getattr(self, group)) is not None
+        }
+        return SensorSuite.preset(self.preset, **changes)
+
+    @model_validator(mode="after")
+    def _check(self) -> SensorsConfig:
+        self.suite()
+        return self
 
 
 class PlantConfig(_Model):
-    """Plant integration, model mismatch, sensor noise and the termination limits of a run."""
+    """Plant integration, model mismatch and the termination limits of a run."""
 
     dt: PosFloat = 0.001
     """RK4 step of the plant (s)."""
     mismatch: dict[str, Any] = Field(default_factory=dict)
     """Vehicle fields that differ in the simulated plant only (e.g. ``{mass: 8.8}``): the
     controllers keep the nominal ``vehicle`` model."""
-    noise: NoiseConfig = Field(default_factory=NoiseConfig)
     max_distance: PosFloat = 1000.0
     """A run stops as diverged when the vehicle is farther than this from the origin (m)."""
     max_tilt: Quantity = Field(default=math.radians(85.0), gt=0)
@@ -142,13 +184,13 @@ class PlantConfig(_Model):
 
 
 class LoopConfig(_Model):
-    """One MPC loop: sample time, horizons, weights and constraints (3.2–3.16)."""
+    """One MPC loop (:class:`~quadmpc.control.LoopSettings`, thesis 3.2–3.16)."""
 
     Ts: PosFloat
-    N: Annotated[int, Field(ge=1, le=500)]
-    Nu: Annotated[int, Field(ge=1)] | None = None
-    Q: PosFloat | list[Annotated[float, Field(ge=0, allow_inf_nan=False)]]
-    R: PosFloat | list[PosFloat]
+    N: int
+    Nu: int | None = None
+    Q: float | list[float]
+    R: float | list[float]
     bounds: dict[str, tuple[Quantity, Quantity]] = Field(default_factory=dict)
     """Bounds by state or input name; inputs left out get the vehicle's physical limits."""
     rate_bounds: dict[str, tuple[Quantity, Quantity]] = Field(default_factory=dict)
@@ -156,104 +198,26 @@ class LoopConfig(_Model):
     soft: bool = True
     """State bounds soft (exact-penalty slack) or hard."""
     terminal: Literal["none", "dare"] = "none"
-    """Terminal weight on the last predicted state: none (the thesis' cost) or the DARE
-    cost-to-go of the loop's weights (the finite horizon then acts like the infinite one)."""
+    """Terminal weight: none (the thesis' cost) or the DARE cost-to-go of the loop's weights."""
     law: Literal["mpc", "lqr"] = "mpc"
-    """``mpc``; or ``lqr``, the baseline: the infinite-horizon LQR of the same model and
-    weights (DARE), saturated to the input bounds, without state bounds or preview."""
+    """``mpc``; or ``lqr``, the saturated infinite-horizon LQR of the same model and weights."""
+
+    def settings(self) -> LoopSettings:
+        """The loop's :class:`~quadmpc.control.LoopSettings`."""
+        data = self.model_dump()
+        for key in ("Q", "R"):
+            if isinstance(data[key], list):
+                data[key] = tuple(data[key])
+        return LoopSettings(**data)
 
     @model_validator(mode="after")
     def _check(self) -> LoopConfig:
-        if self.Nu is not None and self.Nu > self.N:
-            raise ValueError(f"Nu = {self.Nu} must not exceed N = {self.N}")
-        for key, (lo, hi) in {**self.bounds, **self.rate_bounds}.items():
-            if lo > hi:
-                raise ValueError(f"bound {key!r}: lower {lo} > upper {hi}")
-        for key, (lo, hi) in self.rate_bounds.items():
-            if lo > 0 or hi < 0:
-                raise ValueError(
-                    f"rate_bounds {key!r}: need lower <= 0 <= upper (holding the input must be "
-                    f"allowed), got [{lo}, {hi}]"
-                )
+        self.settings()  # a ParameterError names the field
         return self
 
 
-def _siso_defaults() -> dict[str, dict[str, Any]]:
-    outer = {"Ts": 0.3, "N": 30, "Q": 10.0, "R": 1000.0}
-    inner = {"Ts": 0.1, "N": 10}
-    tilt = ("-10 deg", "10 deg")
-    tilt_rate = ("-15 deg/s", "15 deg/s")
-    return {
-        "x": {**outer, "bounds": {"x": (-5, 5), "vx": (-2, 2), "theta": tilt}},
-        "y": {**outer, "bounds": {"y": (-5, 5), "vy": (-2, 2), "phi": tilt}},
-        "theta": {**inner, "Q": 1000.0, "R": 0.01, "bounds": {"theta": tilt, "q": tilt_rate}},
-        "phi": {**inner, "Q": 1000.0, "R": 0.01, "bounds": {"phi": tilt, "p": tilt_rate}},
-        "psi": {**inner, "Q": 10.0, "R": 0.1, "bounds": {"r": ("-60 deg/s", "60 deg/s")}},
-        "z": {**inner, "Q": 500.0, "R": 0.01, "bounds": {"z": (-1, 4), "vz": (-1, 1)}},
-    }
-
-
-def _cascade_defaults() -> dict[str, dict[str, Any]]:
-    tilt = ("-10 deg", "10 deg")
-    tilt_rate = ("-15 deg/s", "15 deg/s")
-    return {
-        "outer": {
-            "Ts": 0.3,
-            "N": 30,
-            "Q": [1.0, 1.0, 50.0],
-            "R": 100.0,
-            "bounds": {
-                "x": (-5, 5),
-                "y": (-5, 5),
-                "z": (-1, 4),
-                "theta": tilt,
-                "phi": tilt,
-                "vz": (-1, 1),
-            },
-        },
-        "inner": {
-            "Ts": 0.1,
-            "N": 10,
-            "Q": [50.0, 150.0, 150.0, 0.01],
-            "R": 0.1,
-            "bounds": {
-                "vz": (-1, 1),
-                "phi": tilt,
-                "theta": tilt,
-                "p": tilt_rate,
-                "q": tilt_rate,
-                "r": ("-60 deg/s", "60 deg/s"),
-            },
-        },
-    }
-
-
-LOOP_DEFAULTS = {"siso": _siso_defaults, "cascade": _cascade_defaults}
-# Which subsystem each loop uses, and which of its states are the loop's outputs.
-LOOP_SUBSYSTEM = {
-    "x": "x",
-    "y": "y",
-    "z": "z",
-    "phi": "phi",
-    "theta": "theta",
-    "psi": "psi",
-    "outer": "scheme1-outer",
-    "inner": "scheme1-inner",
-}
-LOOP_OUTPUTS = {
-    "x": ("x",),
-    "y": ("y",),
-    "z": ("z",),
-    "phi": ("phi",),
-    "theta": ("theta",),
-    "psi": ("psi",),
-    "outer": ("x", "y", "z"),
-    "inner": ("vz", "phi", "theta", "psi"),
-}
-
-
 class ESOConfig(_Model):
-    """Discrete extended state observers (4.24–4.34, 4.39)."""
+    """Discrete extended state observers (:class:`~quadmpc.control.ESOSettings`, 4.24–4.39)."""
 
     Ts: PosFloat = 0.01
     T_r: PosFloat = 2.0
@@ -284,16 +248,24 @@ class EstimatorConfig(_Model):
     eso: ESOConfig = Field(default_factory=ESOConfig)
     luenberger: LuenbergerConfig = Field(default_factory=LuenbergerConfig)
 
-    @field_validator("channels")
-    @classmethod
-    def _unique(cls, v: tuple[str, ...]) -> tuple[str, ...]:
-        if len(set(v)) != len(v):
-            raise ValueError(f"channels repeat: {list(v)}")
-        return v
+    def settings(self) -> EstimatorSettings:
+        """The :class:`~quadmpc.control.EstimatorSettings`."""
+        return EstimatorSettings(
+            kind=self.kind,
+            channels=self.channels,
+            eso=ESOSettings(**self.eso.model_dump()),
+            luenberger=LuenbergerSettings(**self.luenberger.model_dump()),
+        )
+
+    @model_validator(mode="after")
+    def _check(self) -> EstimatorConfig:
+        self.settings()
+        return self
 
 
 class ControllerConfig(_Model):
-    """The control architecture, its MPC loops and its estimator."""
+    """The control architecture, its MPC loops and its estimator
+    (:class:`~quadmpc.control.ControllerSettings`); loops are merged over the thesis'."""
 
     architecture: Literal["siso", "cascade"] = "siso"
     """``siso``: scheme 2 (3.3.2), six SISO loops; ``cascade``: scheme 1 (3.3.1)."""
@@ -306,7 +278,9 @@ class ControllerConfig(_Model):
     mixer: Literal["clip", "priority"] = "clip"
     """How body inputs beyond the rotors' range are mixed (SISO scheme): ``clip`` clips
     each rotor (the thesis' saturation); ``priority`` gives up yaw torque first, then
-    roll/pitch torque (:meth:`~quadmpc.dynamics.Quadrotor.mix_prioritized`)."""
+    roll/pitch torque (:meth:`~quadmpc.model.Quadrotor.mix_prioritized`)."""
+    log_limit: Annotated[int, Field(ge=0)] | None = None
+    """Per-solve records kept per loop (None: all, 0: none, n: the latest n)."""
 
     @model_validator(mode="before")
     @classmethod
@@ -315,9 +289,9 @@ class ControllerConfig(_Model):
             return data
         data = dict(data)
         arch = data.get("architecture", "siso")
-        if arch not in LOOP_DEFAULTS:
+        if arch not in ("siso", "cascade"):
             return data  # the Literal check reports it
-        loops = LOOP_DEFAULTS[arch]()
+        loops = {name: settings_to_dict(loop) for name, loop in thesis_loops(arch).items()}
         given = data.get("loops") or {}
         if not isinstance(given, Mapping):
             raise ValueError("loops: expected a mapping of loop name to settings")
@@ -340,40 +314,22 @@ class ControllerConfig(_Model):
         data["loops"] = loops
         return data
 
-    @model_validator(mode="after")
-    def _check_names(self) -> ControllerConfig:
-        for loop, cfg in self.loops.items():
-            states, inputs = SUBSYSTEMS[LOOP_SUBSYSTEM[loop]]
-            for key in cfg.bounds:
-                if key not in states and key not in inputs:
-                    raise ValueError(
-                        f"loops.{loop}.bounds: unknown name {key!r}; allowed: "
-                        f"{', '.join(states + inputs)}"
-                    )
-            for key in cfg.rate_bounds:
-                if key not in inputs:
-                    raise ValueError(
-                        f"loops.{loop}.rate_bounds: unknown input {key!r}; allowed: "
-                        f"{', '.join(inputs)}"
-                    )
-            for key in inputs:
-                if key in STATE_NAMES and key not in cfg.bounds:
-                    raise ValueError(
-                        f"loops.{loop}.bounds.{key}: required — {key} is a virtual input "
-                        "(a command to an inner loop) and has no physical limit"
-                    )
-            n_out = len(LOOP_OUTPUTS[loop])
-            if isinstance(cfg.Q, list) and len(cfg.Q) != n_out:
-                raise ValueError(f"loops.{loop}.Q: expected {n_out} weights, got {len(cfg.Q)}")
-            if isinstance(cfg.R, list) and len(cfg.R) != len(inputs):
-                raise ValueError(
-                    f"loops.{loop}.R: expected {len(inputs)} weights, got {len(cfg.R)}"
-                )
-        return self
+    def settings(self) -> ControllerSettings:
+        """The :class:`~quadmpc.control.ControllerSettings` of this controller."""
+        return ControllerSettings(
+            architecture=self.architecture,
+            loops={name: cfg.settings() for name, cfg in self.loops.items()},
+            estimator=self.estimator.settings(),
+            yaw_compensation=self.yaw_compensation,
+            preview=self.preview,
+            mixer=self.mixer,
+            log_limit=self.log_limit,
+        )
 
 
-class MotorFault(_Model):
-    """A rotor that delivers only a fraction of its commanded thrust and torque."""
+class MotorFaultConfig(_Model):
+    """A rotor that delivers only a fraction of its commanded thrust and torque
+    (:class:`~quadmpc.simulation.MotorFault`)."""
 
     rotor: Annotated[int, Field(ge=1, le=4)]
     """Rotor number (1–4, the layout's numbering)."""
@@ -384,21 +340,22 @@ class MotorFault(_Model):
     t1: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = None
     """When it ends (s); never if omitted."""
 
-    @model_validator(mode="after")
-    def _order(self) -> MotorFault:
-        if self.t1 is not None and self.t1 <= self.t0:
-            raise ValueError(f"t1 = {self.t1} must be after t0 = {self.t0}")
-        return self
+    def fault(self) -> MotorFault:
+        """The plant's :class:`~quadmpc.simulation.MotorFault`."""
+        return MotorFault(**self.model_dump())
 
-    def active(self, t: float) -> bool:
-        """Whether the fault acts at time ``t``."""
-        return t >= self.t0 and (self.t1 is None or t < self.t1)
+    @model_validator(mode="after")
+    def _check(self) -> MotorFaultConfig:
+        self.fault()
+        return self
 
 
 class InitialConfig(_Model):
     """Initial state: at rest at the reference's start point and heading unless given."""
 
     position: tuple[float, float, float] | None = None
+    velocity: tuple[float, float, float] | None = None
+    """World velocity (m/s); default at rest."""
     yaw: Quantity | None = None
 
 
@@ -414,13 +371,14 @@ class QuadrotorScenario(_Model):
     seed: Annotated[int, Field(ge=0, strict=True)] = 0
     vehicle: VehicleConfig = Field(default_factory=VehicleConfig)
     plant: PlantConfig = Field(default_factory=PlantConfig)
+    sensors: SensorsConfig = Field(default_factory=SensorsConfig)
     controller: ControllerConfig = Field(default_factory=lambda: ControllerConfig(loops={}))
     reference: dict[str, Any]
     """``kind`` plus that kind's parameters (see :mod:`quadmpc.references`)."""
     disturbances: list[dict[str, Any]] = Field(default_factory=list)
     """Each ``kind`` plus parameters (see :mod:`quadmpc.simulation.disturbances`)."""
     initial: InitialConfig = Field(default_factory=InitialConfig)
-    faults: list[MotorFault] = Field(default_factory=list)
+    faults: list[MotorFaultConfig] = Field(default_factory=list)
     """Motor faults of the plant (the controllers are not told)."""
 
     @model_validator(mode="after")
@@ -434,31 +392,28 @@ class QuadrotorScenario(_Model):
         self.plant_params()
         self.make_reference()
         self.make_disturbances()
-        self._check_input_bounds()
+        quad = Quadrotor(self.vehicle.params())
+        for name, loop in self.controller.settings().loops.items():
+            try:
+                check_loop(name, loop, quad)
+            except ParameterError as exc:
+                raise ValueError(f"controller.{exc}") from None
         return self
 
     def plant_params(self) -> QuadParams:
         """The simulated vehicle: the nominal one with ``plant.mismatch`` applied."""
         return _with_fields(self.vehicle.params(), self.plant.mismatch)
 
-    def _check_input_bounds(self) -> None:
-        """Input bounds must leave room inside the vehicle's physical limits."""
-        from quadmpc.control.loops import input_limits
-        from quadmpc.model.dynamics import Quadrotor
+    def make_plant(self) -> Plant:
+        """The simulated vehicle with its faults."""
+        return Plant(self.plant_params(), [f.fault() for f in self.faults])
 
-        limits = input_limits(Quadrotor(self.vehicle.params()))
-        for loop, cfg in self.controller.loops.items():
-            for key, (lo, hi) in cfg.bounds.items():
-                if key in limits and (lo > limits[key][1] or hi < limits[key][0]):
-                    raise ValueError(
-                        f"controller.loops.{loop}.bounds.{key}: [{lo}, {hi}] lies outside the "
-                        f"vehicle's limits [{limits[key][0]:.6g}, {limits[key][1]:.6g}]"
-                    )
+    def make_controller(self) -> QuadController:
+        """The controller, designed for the nominal vehicle."""
+        return build_controller(self.vehicle.params(), self.controller.settings())
 
-    def make_reference(self) -> Any:
+    def make_reference(self) -> ReferenceLike:
         """Build the reference object described by ``reference``."""
-        from quadmpc.references import make_reference
-
         params = dict(self.reference)
         kind = params.pop("kind", None)
         if kind is None:
@@ -468,10 +423,8 @@ class QuadrotorScenario(_Model):
         except ParameterError as exc:
             raise ValueError(f"reference: {exc}") from None
 
-    def make_disturbances(self) -> list:
+    def make_disturbances(self) -> list[Disturbance]:
         """Build the disturbance objects described by ``disturbances``."""
-        from quadmpc.simulation.disturbances import make_disturbance
-
         out = []
         for i, spec in enumerate(self.disturbances):
             params = dict(spec)
@@ -483,6 +436,39 @@ class QuadrotorScenario(_Model):
             except ParameterError as exc:
                 raise ValueError(f"disturbances.{i}: {exc}") from None
         return out
+
+    def initial_state(self, reference: ReferenceLike) -> np.ndarray:
+        """The initial 12-state: ``initial`` where given, else at rest at the reference's
+        start point and heading."""
+        x0 = np.zeros(12)
+        given = self.initial
+        x0[0:3] = reference.initial_position if given.position is None else given.position
+        if given.velocity is not None:
+            x0[3:6] = given.velocity
+        x0[8] = reference.initial_yaw if given.yaw is None else given.yaw
+        return x0
+
+    def run(self, progress: Callable[[float], None] | None = None) -> SimResult:
+        """Build every part and fly it (:func:`quadmpc.simulate`)."""
+        ref = self.make_reference()
+        try:
+            return simulate(
+                self.make_plant(),
+                self.make_controller(),
+                ref,
+                duration=self.duration,
+                dt=self.plant.dt,
+                disturbances=self.make_disturbances(),
+                sensors=self.sensors.suite(),
+                x0=self.initial_state(ref),
+                seed=self.seed,
+                envelope=Envelope(self.plant.max_distance, self.plant.max_tilt),
+                name=self.name,
+                meta={"figure": self.figure, "description": self.description},
+                progress=progress,
+            )
+        except ParameterError as exc:
+            raise ConfigError(str(exc)) from None
 
     def to_dict(self) -> dict[str, Any]:
         """The fully resolved scenario as plain data (for ``scenario.yaml``)."""
@@ -498,32 +484,24 @@ class LadrcScenario(_Model):
     figure: str | None = None
     experiment: Literal["continuous", "discrete", "robustness"]
     params: dict[str, Any] = Field(default_factory=dict)
-    """Keyword arguments of the experiment runner in :mod:`quadmpc.adrc.experiments`."""
+    """Keyword arguments of the experiment in :data:`quadmpc.adrc.EXPERIMENTS`."""
     seed: Annotated[int, Field(ge=0)] = 0
 
     @model_validator(mode="after")
     def _check_params(self) -> LadrcScenario:
-        import inspect
-
         try:
-            inspect.signature(self.runner()).bind(**self.params)
+            inspect.signature(EXPERIMENTS[self.experiment]).bind(**self.params)
         except TypeError as exc:
             raise ValueError(f"params: {exc} for experiment {self.experiment!r}") from None
         return self
 
-    def runner(self) -> Any:
-        """The experiment function of :mod:`quadmpc.adrc.experiments` this scenario calls."""
-        from quadmpc.adrc import experiments as adrc_examples
-
-        return {
-            "continuous": adrc_examples.continuous_example,
-            "discrete": adrc_examples.discrete_example,
-            "robustness": adrc_examples.robustness_family,
-        }[self.experiment]
-
-    def run(self) -> Any:
-        """Run the experiment: a ``LoopResult`` (or a list of them for ``robustness``)."""
-        return self.runner()(**self.params)
+    def run(self, progress: Callable[[float], None] | None = None) -> LadrcResult:
+        """Run the experiment (:data:`quadmpc.adrc.EXPERIMENTS`)."""
+        try:
+            result = EXPERIMENTS[self.experiment](**self.params)
+        except (ParameterError, TypeError) as exc:
+            raise ConfigError(f"params: {exc}") from None
+        return result.named(self.name, figure=self.figure)
 
     def to_dict(self) -> dict[str, Any]:
         """The fully resolved scenario as plain data."""
@@ -534,14 +512,25 @@ Scenario = QuadrotorScenario | LadrcScenario
 
 
 # -- loading ---------------------------------------------------------------------------------
+_FIELD_PREFIX = re.compile(r"^([A-Za-z_][\w\[\]]*(?:\.[\w\[\]]+)*): (.*)$", re.DOTALL)
+
+
 def format_validation_error(exc: ValidationError) -> str:
+    """One line per error: the field's dotted path, the message, the offending value.
+
+    A validator's message that starts with a field name (``"N: expected …"``, from the
+    settings classes) is joined to the path (``controller.loops.x.N: expected …``).
+    """
     lines = []
     for err in exc.errors():
         path = ".".join(str(p) for p in err["loc"] if not str(p).startswith("function-"))
         msg = err["msg"].removeprefix("Value error, ")
+        field = _FIELD_PREFIX.match(msg)
+        if path and field:
+            path, msg = f"{path}.{field.group(1)}", field.group(2)
         got = err.get("input")
         shown = "" if isinstance(got, dict | list) else f" (got {got!r})"
-        lines.append(f"{path or '<root>'}: {msg}{shown}")
+        lines.append(f"{path}: {msg}{shown}" if path else f"{msg}{shown}")
     return "\n".join(lines)
 
 
@@ -587,6 +576,7 @@ def _preset_dir() -> Any:
 def list_scenarios() -> list[dict[str, str]]:
     """The preset scenarios: name, figure and description of each, in natural name order."""
     out = []
+
     def natural(entry: Any) -> list[Any]:  # thesis-fig-3.6 before thesis-fig-3.10
         return [int(p) if p.isdigit() else p for p in re.split(r"(\d+)", entry.name)]
 

@@ -1,4 +1,10 @@
-"""Trajectory references: what the vehicle should do at any time (thesis Section 3.4)."""
+"""Trajectory references: what the vehicle should do at any time (thesis Section 3.4).
+
+Any object following :class:`ReferenceLike` (a vectorised ``sample(t)`` returning a
+:class:`ReferenceSample`, an ``initial_position`` and an ``initial_yaw``) can drive a
+controller: the built-in kinds of :func:`make_reference`, :class:`FunctionReference`,
+:class:`SampledReference`, or a subclass of :class:`Reference` implementing ``evaluate``.
+"""
 
 from quadmpc.references.analytic import (
     REFERENCE_KINDS,
@@ -6,21 +12,24 @@ from quadmpc.references.analytic import (
     FigureEight,
     Helix,
     PseudoSine,
-    Reference,
-    ReferenceSample,
     Step,
     Waypoints,
     make_reference,
 )
+from quadmpc.references.base import Reference, ReferenceLike, ReferenceSample
+from quadmpc.references.sampled import FunctionReference, SampledReference
 
 __all__ = [
     "REFERENCE_KINDS",
     "Circle",
     "FigureEight",
+    "FunctionReference",
     "Helix",
     "PseudoSine",
     "Reference",
+    "ReferenceLike",
     "ReferenceSample",
+    "SampledReference",
     "Step",
     "Waypoints",
     "make_reference",

@@ -45,9 +45,8 @@ rate and a tracking loop never sees a 2π jump.
 from __future__ import annotations
 
 import math
-from abc import ABC, abstractmethod
+from abc import abstractmethod
 from collections.abc import Sequence
-from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any, ClassVar
 
@@ -55,30 +54,8 @@ import numpy as np
 
 from quadmpc._validate import as_array, build_kind, positive
 from quadmpc.errors import ParameterError, ShapeError
-
-_Arrays5 = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
-
-
-@dataclass(frozen=True)
-class ReferenceSample:
-    """A reference evaluated at ``n`` times.
-
-    Attributes
-    ----------
-    t : numpy.ndarray, shape (n,)
-        Sample times (s).
-    pos, vel, acc : numpy.ndarray, shape (n, 3)
-        World position (m), velocity (m/s) and acceleration (m/s²).
-    yaw, yaw_rate : numpy.ndarray, shape (n,)
-        Unwrapped yaw angle (rad) and its time derivative (rad/s).
-    """
-
-    t: np.ndarray
-    pos: np.ndarray
-    vel: np.ndarray
-    acc: np.ndarray
-    yaw: np.ndarray
-    yaw_rate: np.ndarray
+from quadmpc.references.base import Arrays5 as _Arrays5
+from quadmpc.references.base import Reference
 
 
 def _smoothstep(u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -97,6 +74,16 @@ def _smoothstep(u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.n
     )
 
 
+def _timed_smoothstep(t: np.ndarray, duration: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``s(t/duration)`` and its first two time derivatives; for ``duration = 0`` a unit step
+    at ``t = 0`` (a phase skipped: the motion starts at once)."""
+    if duration == 0:
+        zero = np.zeros_like(t)
+        return (t >= 0).astype(float), zero, zero
+    _, s, ds, dds = _smoothstep(t / duration)
+    return s, ds / duration, dds / duration**2
+
+
 def _scalar(value: object, name: str) -> float:
     """A finite float (ShapeError if not a scalar, NonFiniteError if NaN/inf)."""
     return float(as_array(value, name, ()))
@@ -108,56 +95,6 @@ def _is_list(value: object) -> bool:
 
 def _angle_deg(rad: float) -> str:
     return f"{math.degrees(rad):.3g}°"
-
-
-class Reference(ABC):
-    """Base class of every trajectory reference.
-
-    Subclasses implement :meth:`_evaluate` (vectorized over a 1-D array of times) and
-    :meth:`describe`; :meth:`sample` validates the times and packs the result.
-    """
-
-    kind: ClassVar[str]
-
-    def sample(self, t: float | np.ndarray) -> ReferenceSample:
-        """Evaluate the reference at one time or a 1-D array of times.
-
-        Parameters
-        ----------
-        t : float or array_like, shape (n,)
-            Time(s) in seconds; a scalar gives ``n = 1``.
-
-        Returns
-        -------
-        ReferenceSample
-            Arrays with leading length ``n``.
-        """
-        tt = np.atleast_1d(as_array(t, "t"))
-        if tt.ndim != 1:
-            raise ShapeError(f"t: expected a scalar or shape (n,), got {tt.shape}")
-        pos, vel, acc, yaw, yaw_rate = self._evaluate(tt)
-        return ReferenceSample(tt, pos, vel, acc, yaw, yaw_rate)
-
-    @property
-    def initial_position(self) -> np.ndarray:
-        """Position at ``t = 0``, shape (3,): where a simulation starts the vehicle at rest."""
-        return self.sample(0.0).pos[0]
-
-    @property
-    def initial_yaw(self) -> float:
-        """Yaw at ``t = 0`` (rad)."""
-        return float(self.sample(0.0).yaw[0])
-
-    @abstractmethod
-    def _evaluate(self, t: np.ndarray) -> _Arrays5:
-        """Return ``pos, vel, acc`` (n, 3) and ``yaw, yaw_rate`` (n,) at the times ``t`` (n,)."""
-
-    @abstractmethod
-    def describe(self) -> str:
-        """One-line human-readable summary for listings."""
-
-    def __repr__(self) -> str:
-        return f"<{type(self).__name__} {self.describe()}>"
 
 
 class Step(Reference):
@@ -238,7 +175,7 @@ class Step(Reference):
             raise ParameterError(f"setpoints: times must be strictly increasing, got {times}")
         return t, np.array(values).T
 
-    def _evaluate(self, t: np.ndarray) -> _Arrays5:
+    def evaluate(self, t: np.ndarray) -> _Arrays5:
         out = np.empty((t.size, 4))
         for c in range(4):
             out[:, c] = self._values[c, np.searchsorted(self._times[c], t, side="right")]
@@ -318,7 +255,7 @@ class PseudoSine(Reference):
         self._phase = as_array(phase, "phase", (4,))
         self._ramp_time = positive(ramp_time, "ramp_time")
 
-    def _evaluate(self, t: np.ndarray) -> _Arrays5:
+    def evaluate(self, t: np.ndarray) -> _Arrays5:
         tc = t[:, None]
         _, e, de, dde = (x[:, None] for x in _smoothstep(t / self._ramp_time))
         de = de / self._ramp_time
@@ -373,8 +310,8 @@ class _Loop(Reference):
     ) -> None:
         self._center = as_array(center, "center", (3,))
         self._start_z = _scalar(start_z, "start_z")
-        self._climb_time = positive(climb_time, "climb_time")
-        self._entry_time = positive(entry_time, "entry_time")
+        self._climb_time = positive(climb_time, "climb_time", allow_zero=True)
+        self._entry_time = positive(entry_time, "entry_time", allow_zero=True)
         self._period = positive(period, "period")
         if not isinstance(clockwise, bool):
             raise ParameterError(f"clockwise: expected true or false, got {clockwise!r}")
@@ -392,22 +329,28 @@ class _Loop(Reference):
     def _tangent_heading(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Unwrapped heading of the direction of travel at ``θ`` and its θ-derivative."""
 
-    def _evaluate(self, t: np.ndarray) -> _Arrays5:
+    def evaluate(self, t: np.ndarray) -> _Arrays5:
         tau = t - self._climb_time
-        S, s, ds, _ = _smoothstep(tau / self._entry_time)
-        rho = np.where(tau < self._entry_time, self._entry_time * S, tau - 0.5 * self._entry_time)
+        s, ds, _ = _timed_smoothstep(tau, self._entry_time)
+        if self._entry_time > 0:
+            S = _smoothstep(tau / self._entry_time)[0]
+            rho = np.where(
+                tau < self._entry_time, self._entry_time * S, tau - 0.5 * self._entry_time
+            )
+        else:  # no entry phase: the full angular rate from the end of the climb
+            rho = np.maximum(tau, 0.0)
         theta = self._omega * rho
         dtheta = (self._omega * s)[:, None]
-        ddtheta = (self._omega * ds / self._entry_time)[:, None]
+        ddtheta = (self._omega * ds)[:, None]
         f, df, ddf = self._curve(theta)
         pos = self._center + f
         vel = df * dtheta
         acc = ddf * dtheta**2 + df * ddtheta
-        _, c, dc, ddc = _smoothstep(t / self._climb_time)
+        c, dc, ddc = _timed_smoothstep(t, self._climb_time)
         drop = self._start_z - self._center[2]
         pos[:, 2] += drop * (1.0 - c)
-        vel[:, 2] -= drop * dc / self._climb_time
-        acc[:, 2] -= drop * ddc / self._climb_time**2
+        vel[:, 2] -= drop * dc
+        acc[:, 2] -= drop * ddc
         if self._heading == "constant":
             return pos, vel, acc, np.full(t.size, self._yaw), np.zeros(t.size)
         h, dh = self._tangent_heading(theta)
@@ -440,9 +383,11 @@ class Circle(_Loop):
     start_z : float, default 0
         Height of the start point (m).
     climb_time : float, default 5
-        Duration of the vertical climb from the start point to the entry point (s), > 0.
+        Duration of the vertical climb from the start point to the entry point (s), ≥ 0;
+        0 starts the vehicle on the curve (no climb).
     entry_time : float, default 5
-        Duration of the angular-rate ramp from 0 to ``2π/period`` (s), > 0.
+        Duration of the angular-rate ramp from 0 to ``2π/period`` (s), ≥ 0; 0 enters at
+        full speed (with ``climb_time = 0``: the vehicle starts on the curve at full speed).
     clockwise : bool, default False
         Sense of rotation seen from above.
     climb_rate : float, default 0 (``helix``: 0.05)
@@ -655,7 +600,7 @@ class Waypoints(Reference):
         """Time at which the last waypoint is reached (s)."""
         return float(self._knots[-1])
 
-    def _evaluate(self, t: np.ndarray) -> _Arrays5:
+    def evaluate(self, t: np.ndarray) -> _Arrays5:
         k = np.clip(np.searchsorted(self._knots, t, side="right") - 1, 0, self._durations.size - 1)
         T = self._durations[k][:, None]
         _, s, ds, dds = (x[:, None] for x in _smoothstep((t - self._knots[k]) / self._durations[k]))

@@ -1,8 +1,8 @@
-"""Thesis-style figures of a run, and overlays of several runs for ``quadmpc compare``.
+"""Thesis-style figures of a quadrotor run, and overlays of several runs.
 
 Every function builds a :class:`matplotlib.figure.Figure` directly — no pyplot, no global
 backend change, nothing displayed — so it works on a headless machine and leaves a user's
-matplotlib state alone. Each quadrotor figure accepts one :class:`~quadmpc.sim.SimResult`
+matplotlib state alone. Each figure accepts one :class:`~quadmpc.simulation.SimResult`
 or a mapping ``label → SimResult`` (an overlay; the reference is drawn from the first run).
 
 * :func:`plot_positions` — x, y, z with their references (Figs. 3.6a, 3.14a, 4.11a);
@@ -11,33 +11,26 @@ or a mapping ``label → SimResult`` (an overlay; the reference is drawn from th
 * :func:`plot_disturbances` — true vs estimated disturbance accelerations (Figs. 3.15, 4.12);
 * :func:`plot_trajectory` — the 3-D path and its reference (Figs. 3.12, 3.16, 4.13).
 
-The Chapter 4 LADRC figures (4.3/4.4, 4.6/4.7) come from :mod:`quadmpc.adrc.experiments`;
-:func:`run_figures` and :func:`compare_figures` pick the right set for a result.
+:func:`quadrotor_figures` draws them all (what ``SimResult.figures`` returns).
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 from matplotlib.figure import Figure
 
-from quadmpc.adrc.experiments import LoopResult, plot_robustness
-from quadmpc.adrc.experiments import plot_disturbances as plot_ladrc_disturbances
-from quadmpc.adrc.experiments import plot_outputs as plot_ladrc_outputs
-from quadmpc.control.loops import input_limits
-from quadmpc.io.scenario import LOOP_OUTPUTS
-from quadmpc.model.dynamics import DISTURBANCE_NAMES, INPUT_NAMES, ROTOR_NAMES, Quadrotor
-from quadmpc.simulation.simulator import SimResult
+from quadmpc.control import input_limits
+from quadmpc.model import DISTURBANCE_NAMES, INPUT_NAMES, ROTOR_NAMES, Quadrotor
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
-    from quadmpc.io.files import Result
+    from quadmpc.simulation.result import SimResult
 
-Runs = SimResult | Mapping[str, SimResult]
+    Runs = SimResult | Mapping[str, SimResult]
 
 _REF_STYLE = {"color": "k", "ls": "--", "lw": 1.0}
 _BOUND_STYLE = {"color": "0.45", "ls": "--", "lw": 0.8}
@@ -61,7 +54,7 @@ _DISTURBANCE_LABELS = {
 
 def _as_runs(runs: Runs) -> dict[str, SimResult]:
     """A single result becomes ``{"": result}`` (no legend label); a mapping is kept."""
-    return {"": runs} if isinstance(runs, SimResult) else dict(runs)
+    return dict(runs) if isinstance(runs, Mapping) else {"": runs}
 
 
 def _label(label: str, what: str) -> str:
@@ -69,9 +62,10 @@ def _label(label: str, what: str) -> str:
 
 
 def _title(fig: Figure, what: str, runs: Mapping[str, SimResult]) -> None:
-    sc = next(iter(runs.values())).scenario
-    figure = f" (scenario of thesis Fig. {sc.figure})" if sc.figure else ""
-    fig.suptitle(f"{what} — {sc.name}{figure}")
+    first = next(iter(runs.values()))
+    thesis = first.meta.get("figure")
+    figure = f" (scenario of thesis Fig. {thesis})" if thesis else ""
+    fig.suptitle(f"{what} — {first.name}{figure}")
 
 
 def _finish(axes: Sequence[Axes]) -> None:
@@ -106,8 +100,9 @@ def attitude_commands(result: SimResult) -> dict[str, tuple[np.ndarray, np.ndarr
     out = {}
     for loop, log in result.loops.items():
         # A logged reference is the first previewed one: the target for t + Ts.
-        t_ref = log["t"] + result.scenario.controller.loops[loop].Ts
-        for j, name in enumerate(LOOP_OUTPUTS[loop]):
+        info = result.loop_info[loop]
+        t_ref = log["t"] + info.Ts
+        for j, name in enumerate(info.outputs):
             if name in ("phi", "theta", "psi") and len(log["t"]):
                 out[name] = (t_ref, np.reshape(log["ref"], (len(log["t"]), -1))[:, j])
     out.setdefault("psi", (result.t, result.ref_yaw))
@@ -141,11 +136,11 @@ def plot_angles(runs: Runs) -> Figure:
 
 
 def _loop_input_bounds(result: SimResult) -> dict[str, tuple[float, float]]:
-    """Input bounds the scenario's loops set explicitly (tighter than the vehicle's)."""
+    """Input bounds the run's loops set explicitly (tighter than the vehicle's)."""
     names = set(INPUT_NAMES) | set(ROTOR_NAMES)
     out = {}
-    for cfg in result.scenario.controller.loops.values():
-        out.update({k: v for k, v in cfg.bounds.items() if k in names})
+    for info in result.loop_info.values():
+        out.update({k: v for k, v in info.bounds.items() if k in names})
     return out
 
 
@@ -237,24 +232,6 @@ _QUAD_FIGURES = {
 }
 
 
-def run_figures(result: Result) -> dict[str, Figure]:
-    """The figures of one saved or fresh run, by file stem."""
-    if isinstance(result, SimResult):
-        return {stem: draw(result) for stem, draw in _QUAD_FIGURES.items()}
-    if len(result.runs) == 1:
-        run = result.runs[0]
-        return {"outputs": plot_ladrc_outputs(run), "disturbances": plot_ladrc_disturbances(run)}
-    return {"robustness": plot_robustness(result.runs)}
-
-
-def compare_figures(results: Mapping[str, Result]) -> dict[str, Figure]:
-    """Overlay figures of the variants of one scenario, by file stem."""
-    if all(isinstance(r, SimResult) for r in results.values()):
-        return {stem: draw(results) for stem, draw in _QUAD_FIGURES.items()}
-    runs: list[LoopResult] = []
-    for label, res in results.items():
-        many = len(res.runs) > 1
-        runs += [replace(run, name=f"{label}: {run.name}" if many else label) for run in res.runs]
-    fig = plot_robustness(runs)
-    fig.axes[0].set_title(f"Variants of {next(iter(results.values())).scenario.name}")
-    return {"outputs": fig}
+def quadrotor_figures(runs: Runs) -> dict[str, Figure]:
+    """Every figure of one run, or of several overlaid, by file stem."""
+    return {stem: draw(runs) for stem, draw in _QUAD_FIGURES.items()}

@@ -24,12 +24,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from quadmpc.io.scenario import LOOP_SUBSYSTEM
-from quadmpc.model.dynamics import DISTURBANCE_NAMES, STATE_NAMES, Quadrotor
-from quadmpc.model.linearize import SUBSYSTEMS
+from quadmpc.model import DISTURBANCE_NAMES, STATE_NAMES, Quadrotor
 
 if TYPE_CHECKING:
-    from quadmpc.simulation.simulator import SimResult
+    from quadmpc.simulation.result import SimResult
 
 _AXES = ("x", "y", "z")
 
@@ -60,9 +58,8 @@ def step_response(t: np.ndarray, y: np.ndarray, r: np.ndarray) -> dict[str, floa
 
 def compute_metrics(result: SimResult) -> dict[str, Any]:
     """The figures of merit of ``result`` (see the module docstring)."""
-    sc = result.scenario
     m: dict[str, Any] = {
-        "scenario": sc.name,
+        "scenario": result.name,
         "termination": str(result.termination.value),
         "message": result.message,
         "duration": float(result.t[-1]),
@@ -75,23 +72,22 @@ def compute_metrics(result: SimResult) -> dict[str, Any]:
     m["rmse_psi"] = float(np.sqrt(np.mean(yaw_err**2)))
     m["max_error_psi"] = float(np.max(np.abs(yaw_err)))
     m["rmse_position"] = float(np.sqrt(np.mean(np.sum(err**2, axis=1))))
-    if sc.reference.get("kind") == "step":
+    if result.reference_kind == "step":
         for i, ax in enumerate(_AXES):
             sr = step_response(result.t, result.x[:, i], result.ref_pos[:, i])
             if sr is not None:
                 m[f"overshoot_pct_{ax}"] = sr["overshoot_pct"]
                 m[f"settling_time_{ax}"] = sr["settling_time"]
 
-    for loop, cfg in sc.controller.loops.items():
-        for name, (lo, hi) in cfg.bounds.items():
-            if name in STATE_NAMES:
+    for loop, info in result.loop_info.items():
+        for name, (lo, hi) in info.bounds.items():
+            if name in STATE_NAMES and name not in info.inputs:
                 v = result.x[:, STATE_NAMES.index(name)]
                 m[f"violation_{loop}_{name}"] = float(max(0.0, np.max(v - hi), np.max(lo - v)))
-        _, inputs = SUBSYSTEMS[LOOP_SUBSYSTEM[loop]]
         commanded = result.loops[loop]["u"] if loop in result.loops else np.empty((0, 0))
-        for j, name in enumerate(inputs):
-            if name in cfg.bounds and commanded.size:
-                lo, hi = cfg.bounds[name]
+        for j, name in enumerate(info.inputs):
+            if name in info.bounds and commanded.size:
+                lo, hi = info.bounds[name]
                 v = commanded[:, j]
                 m[f"violation_{loop}_{name}"] = float(max(0.0, np.max(v - hi), np.max(lo - v)))
     p = result.params

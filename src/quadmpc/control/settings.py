@@ -1,0 +1,420 @@
+"""Typed controller settings and the thesis' defaults (Sections 3.3.1, 3.3.2, 4.7).
+
+A controller is built from a vehicle (:class:`~quadmpc.model.QuadParams`) and a
+:class:`ControllerSettings`; nothing here knows about files. The thesis' values live in
+:func:`thesis_loops` and :meth:`ControllerSettings.thesis` — the weights, horizons, sample
+times and Tables 3.1–3.3 bounds, with angles in radians (the thesis writes degrees). The
+scenario schema (:mod:`quadmpc.io.scenario`) merges a file's settings over these defaults
+and converts them to these classes.
+
+Every class is frozen and validated on construction; an invalid value raises
+:class:`~quadmpc.errors.ParameterError` naming the field (``loops.x.Nu``, ``estimator.eso.Ts``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any, Literal
+
+from quadmpc.errors import ParameterError
+
+Architecture = Literal["siso", "cascade"]
+EstimatorKind = Literal["none", "luenberger", "eso"]
+Channel = Literal["x", "y", "z", "phi", "theta", "psi"]
+CHANNELS: tuple[Channel, ...] = ("x", "y", "z", "phi", "theta", "psi")
+THESIS_CHANNELS: tuple[Channel, ...] = ("z", "phi", "theta", "psi")
+"""The channels the thesis estimates (Sections 3.5, 4.6)."""
+
+Bounds = Mapping[str, tuple[float, float]]
+
+_DEG = math.pi / 180.0
+_TILT = (-10 * _DEG, 10 * _DEG)  # Tables 3.1–3.3
+_TILT_RATE = (-15 * _DEG, 15 * _DEG)  # Table 3.3 (erratum 4 of docs/conventions.md)
+_YAW_RATE = (-60 * _DEG, 60 * _DEG)
+
+
+def _number(value: object, name: str, *, low: float = 0.0, strict: bool = True) -> float:
+    """``value`` as a finite float above ``low`` (or at least ``low`` if not ``strict``)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ParameterError(f"{name}: expected a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v) or v < low or (strict and v == low):
+        need = f"> {low:g}" if strict else f">= {low:g}"
+        raise ParameterError(f"{name}: must be finite and {need}, got {value!r}")
+    return v
+
+
+def _weights(value: object, name: str, *, positive: bool) -> float | tuple[float, ...]:
+    if isinstance(value, list | tuple):
+        if not value:
+            raise ParameterError(f"{name}: expected a number or a non-empty list")
+        return tuple(_number(v, f"{name}[{i}]", strict=positive) for i, v in enumerate(value))
+    return _number(value, name, strict=True)
+
+
+def _bound_map(value: object, name: str, *, rate: bool) -> Mapping[str, tuple[float, float]]:
+    if not isinstance(value, Mapping):
+        raise ParameterError(f"{name}: expected a mapping of name to (lower, upper)")
+    out: dict[str, tuple[float, float]] = {}
+    for key, pair in value.items():
+        where = f"{name}.{key}"
+        if not isinstance(pair, list | tuple) or len(pair) != 2:
+            raise ParameterError(f"{where}: expected (lower, upper), got {pair!r}")
+        lo, hi = (
+            float(v) if isinstance(v, int | float) and not isinstance(v, bool) else v for v in pair
+        )
+        if not all(isinstance(v, float) and not math.isnan(v) for v in (lo, hi)):
+            raise ParameterError(f"{where}: expected two numbers, got {pair!r}")
+        if lo > hi:
+            raise ParameterError(f"{where}: lower {lo} > upper {hi}")
+        if rate and (lo > 0 or hi < 0):
+            raise ParameterError(
+                f"{where}: need lower <= 0 <= upper (holding the input must be allowed), "
+                f"got [{lo:g}, {hi:g}]"
+            )
+        out[str(key)] = (lo, hi)
+    return MappingProxyType(out)
+
+
+@dataclass(frozen=True)
+class LoopSettings:
+    """One MPC loop: sample time, horizons, weights and constraints (thesis 3.2–3.16).
+
+    Attributes
+    ----------
+    Ts : float
+        Sample time (s).
+    N : int
+        Prediction horizon (steps), 1 … 500.
+    Q, R : float or tuple of float
+        Output and input weights: one number for every output / input, or one per output
+        (``Q >= 0``) / input (``R > 0``).
+    Nu : int, optional
+        Control horizon (default ``N``); inputs after it are held.
+    bounds : mapping of name to (lower, upper)
+        Bounds by state or input name of the loop's model (rad for angles). Inputs left out
+        get the vehicle's physical limits; virtual inputs (a state commanded to an inner
+        loop, e.g. θ of the x loop) must be bounded.
+    rate_bounds : mapping of input name to (lower, upper)
+        Bounds on the input change per sample (3.2); must contain 0.
+    soft : bool
+        State bounds soft (exact-penalty slack, default) or hard.
+    terminal : {"none", "dare"}
+        Terminal weight: none (the thesis' cost) or the DARE cost-to-go of the loop's weights.
+    law : {"mpc", "lqr"}
+        ``mpc``, or the baseline ``lqr``: the infinite-horizon LQR of the same model and
+        weights, saturated to the input bounds (no state bounds, no preview).
+    """
+
+    Ts: float
+    N: int
+    Q: float | tuple[float, ...]
+    R: float | tuple[float, ...]
+    Nu: int | None = None
+    bounds: Bounds = field(default_factory=dict)
+    rate_bounds: Bounds = field(default_factory=dict)
+    soft: bool = True
+    terminal: Literal["none", "dare"] = "none"
+    law: Literal["mpc", "lqr"] = "mpc"
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(self, "Ts", _number(self.Ts, "Ts"))
+        for name, high in (("N", 500), ("Nu", self.N)):
+            value = getattr(self, name)
+            if name == "Nu" and value is None:
+                continue
+            if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= high:
+                raise ParameterError(f"{name}: expected an integer in [1, {high}], got {value!r}")
+        set_(self, "Q", _weights(self.Q, "Q", positive=False))
+        set_(self, "R", _weights(self.R, "R", positive=True))
+        set_(self, "bounds", _bound_map(self.bounds, "bounds", rate=False))
+        set_(self, "rate_bounds", _bound_map(self.rate_bounds, "rate_bounds", rate=True))
+        if self.terminal not in ("none", "dare"):
+            raise ParameterError(f"terminal: expected 'none' or 'dare', got {self.terminal!r}")
+        if self.law not in ("mpc", "lqr"):
+            raise ParameterError(f"law: expected 'mpc' or 'lqr', got {self.law!r}")
+
+    def replace(self, **changes: Any) -> LoopSettings:
+        """A copy with some fields changed; ``bounds``/``rate_bounds`` merge per name, and a
+        name set to ``None`` removes that bound."""
+        for key in ("bounds", "rate_bounds"):
+            if key in changes and isinstance(changes[key], Mapping):
+                merged = {**getattr(self, key), **changes[key]}
+                changes[key] = {k: v for k, v in merged.items() if v is not None}
+        return _replace(self, changes)
+
+
+@dataclass(frozen=True)
+class ESOSettings:
+    """Discrete extended state observers (thesis 4.24–4.34, 4.39).
+
+    Attributes
+    ----------
+    Ts : float
+        Observer sample time (s); 0.01 in the thesis.
+    T_r : float
+        Closed-loop 2 % settling time that sets ``s_CL = −6/T_r`` (4.22); 2 s in the thesis.
+    k_eso : float
+        Observer pole factor ``s_ESO = k_eso·s_CL`` (4.23); 5 in the thesis.
+    form : {"current", "prediction"}
+        Current (4.26–4.27, the thesis') or prediction (4.24) form.
+    """
+
+    Ts: float = 0.01
+    T_r: float = 2.0
+    k_eso: float = 5.0
+    form: Literal["current", "prediction"] = "current"
+
+    def __post_init__(self) -> None:
+        for name in ("Ts", "T_r", "k_eso"):
+            object.__setattr__(self, name, _number(getattr(self, name), name))
+        if self.form not in ("current", "prediction"):
+            raise ParameterError(f"form: expected 'current' or 'prediction', got {self.form!r}")
+
+
+@dataclass(frozen=True)
+class LuenbergerSettings:
+    """Luenberger observer on the disturbance-augmented loop model (thesis 3.25–3.30).
+
+    Attributes
+    ----------
+    pole : float
+        Discrete observer poles are spread over ``[pole/2, pole]`` (inside the unit circle).
+    """
+
+    pole: float = 0.6
+
+    def __post_init__(self) -> None:
+        p = _number(self.pole, "pole")
+        if p >= 1.0:
+            raise ParameterError(f"pole: must lie inside the unit circle (< 1), got {p!r}")
+        object.__setattr__(self, "pole", p)
+
+
+@dataclass(frozen=True)
+class EstimatorSettings:
+    """Which disturbance estimator feeds the MPC prediction model (thesis 3.25, 4.38).
+
+    Attributes
+    ----------
+    kind : {"none", "luenberger", "eso"}
+    channels : tuple of str
+        Estimated channels among x, y, z, phi, theta, psi; the thesis estimates
+        z, φ, θ, ψ (:data:`THESIS_CHANNELS`); add x, y for offset-free x/y.
+    eso, luenberger
+        The settings of each kind.
+    """
+
+    kind: EstimatorKind = "none"
+    channels: tuple[Channel, ...] = THESIS_CHANNELS
+    eso: ESOSettings = field(default_factory=ESOSettings)
+    luenberger: LuenbergerSettings = field(default_factory=LuenbergerSettings)
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("none", "luenberger", "eso"):
+            raise ParameterError(f"kind: expected 'none', 'luenberger' or 'eso', got {self.kind!r}")
+        channels = tuple(self.channels)
+        unknown = [c for c in channels if c not in CHANNELS]
+        if unknown:
+            raise ParameterError(f"channels: unknown {unknown}; allowed: {', '.join(CHANNELS)}")
+        if len(set(channels)) != len(channels):
+            raise ParameterError(f"channels: repeat: {list(channels)}")
+        object.__setattr__(self, "channels", channels)
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """A quadrotor controller: architecture, MPC loops, estimator, mixing and logging.
+
+    Attributes
+    ----------
+    architecture : {"siso", "cascade"}
+        ``siso``: scheme 2 (3.3.2), six SISO loops; ``cascade``: scheme 1 (3.3.1).
+    loops : mapping of loop name to LoopSettings
+        Every loop of the architecture (:func:`thesis_loops` gives the thesis' set).
+    estimator : EstimatorSettings
+    yaw_compensation : bool
+        Rotate the outer loops' tilt commands by the current yaw (exact at any heading).
+    preview : bool
+        Give the loops the trajectory over their horizon; false holds r(t) over it.
+    mixer : {"clip", "priority"}
+        How body inputs beyond the rotors' range are mixed (SISO scheme): ``clip`` clips
+        each rotor; ``priority`` gives up yaw torque first, then roll/pitch torque.
+    log_limit : int or None
+        Per-solve records kept per loop: ``None`` keeps every solve, ``0`` none, ``n`` the
+        latest n (memory stays bounded on long flights).
+    timing : {"strict", "lenient"}
+        ``strict``: :meth:`update` refuses a call that misses a loop or observer tick or
+        serves it late (the caller's period is not compatible with the loops'); ``lenient``:
+        a late call ticks then and counts the missed ticks in ``skipped_ticks``.
+    """
+
+    architecture: Architecture
+    loops: Mapping[str, LoopSettings]
+    estimator: EstimatorSettings = field(default_factory=EstimatorSettings)
+    yaw_compensation: bool = True
+    preview: bool = True
+    mixer: Literal["clip", "priority"] = "clip"
+    log_limit: int | None = None
+    timing: Literal["strict", "lenient"] = "strict"
+
+    def __post_init__(self) -> None:
+        if self.architecture not in LOOP_NAMES:
+            raise ParameterError(
+                f"architecture: expected 'siso' or 'cascade', got {self.architecture!r}"
+            )
+        names = LOOP_NAMES[self.architecture]
+        loops = dict(self.loops)
+        if set(loops) != set(names):
+            missing = [n for n in names if n not in loops]
+            extra = [n for n in loops if n not in names]
+            raise ParameterError(
+                f"loops: the {self.architecture} architecture has loops {', '.join(names)}"
+                + (f"; missing {missing}" if missing else "")
+                + (f"; unknown {extra}" if extra else "")
+            )
+        for name in names:
+            if not isinstance(loops[name], LoopSettings):
+                raise ParameterError(f"loops.{name}: expected LoopSettings")
+        object.__setattr__(self, "loops", MappingProxyType({n: loops[n] for n in names}))
+        if self.mixer not in ("clip", "priority"):
+            raise ParameterError(f"mixer: expected 'clip' or 'priority', got {self.mixer!r}")
+        if self.timing not in ("strict", "lenient"):
+            raise ParameterError(f"timing: expected 'strict' or 'lenient', got {self.timing!r}")
+        if self.log_limit is not None and (
+            isinstance(self.log_limit, bool)
+            or not isinstance(self.log_limit, int)
+            or self.log_limit < 0
+        ):
+            raise ParameterError(
+                f"log_limit: expected None or an integer >= 0, got {self.log_limit!r}"
+            )
+
+    @classmethod
+    def thesis(cls, architecture: Architecture = "siso", **changes: Any) -> ControllerSettings:
+        """The thesis' controller for ``architecture``, with some fields changed.
+
+        ``estimator`` may be given as a kind (``"eso"``) and ``channels`` directly, e.g.
+        ``ControllerSettings.thesis("siso", estimator="eso", channels=CHANNELS)``; ``loops``
+        as a mapping of loop name to the fields to change (merged per loop, bounds per name).
+        """
+        loops = thesis_loops(architecture)
+        for name, loop_changes in dict(changes.pop("loops", {}) or {}).items():
+            if name not in loops:
+                raise ParameterError(
+                    f"loops: unknown loop {name!r} for architecture {architecture!r}; "
+                    f"allowed: {', '.join(loops)}"
+                )
+            loops[name] = (
+                loop_changes
+                if isinstance(loop_changes, LoopSettings)
+                else loops[name].replace(**loop_changes)
+            )
+        est = changes.pop("estimator", EstimatorSettings())
+        channels = changes.pop("channels", None)
+        if isinstance(est, str):
+            est = EstimatorSettings(kind=est)  # type: ignore[arg-type]
+        if channels is not None:
+            est = dataclasses.replace(est, channels=tuple(channels))
+        return cls(architecture=architecture, loops=loops, estimator=est, **changes)
+
+    def replace(self, **changes: Any) -> ControllerSettings:
+        """A copy with some fields changed (validated again)."""
+        return _replace(self, changes)
+
+    @property
+    def periods(self) -> list[float]:
+        """Sample times of the loops and of the estimator, if it runs on its own clock."""
+        own = [self.estimator.eso.Ts] if self.estimator.kind == "eso" else []
+        return [loop.Ts for loop in self.loops.values()] + own
+
+
+LOOP_NAMES: Mapping[str, tuple[str, ...]] = MappingProxyType(
+    {"siso": ("x", "y", "theta", "phi", "psi", "z"), "cascade": ("outer", "inner")}
+)
+"""The loops of each architecture, outer loops first."""
+
+
+def thesis_loops(architecture: Architecture = "siso") -> dict[str, LoopSettings]:
+    """The thesis' MPC loops of one architecture (Sections 3.3.1, 3.3.2; Tables 3.1–3.3).
+
+    Scheme 2 (``siso``): outer x, y loops Ts = 0.3 s, N = 30, Q = 10, R = 1000; inner θ, φ
+    Q = 1000, R = 0.01; ψ Q = 10, R = 0.1; z Q = 500, R = 0.01 (erratum 6), Ts = 0.1 s,
+    N = 10. Scheme 1 (``cascade``): outer Ts = 0.3 s, N = 30, Q = diag(1, 1, 50),
+    R = 100·I; inner Ts = 0.1 s, N = 10, Q = diag(50, 150, 150, 0.01), R = 0.1·I.
+    """
+    if architecture == "siso":
+        outer = {"Ts": 0.3, "N": 30, "Q": 10.0, "R": 1000.0}
+        inner = {"Ts": 0.1, "N": 10}
+        return {
+            "x": LoopSettings(**outer, bounds={"x": (-5, 5), "vx": (-2, 2), "theta": _TILT}),
+            "y": LoopSettings(**outer, bounds={"y": (-5, 5), "vy": (-2, 2), "phi": _TILT}),
+            "theta": LoopSettings(
+                **inner, Q=1000.0, R=0.01, bounds={"theta": _TILT, "q": _TILT_RATE}
+            ),
+            "phi": LoopSettings(**inner, Q=1000.0, R=0.01, bounds={"phi": _TILT, "p": _TILT_RATE}),
+            "psi": LoopSettings(**inner, Q=10.0, R=0.1, bounds={"r": _YAW_RATE}),
+            "z": LoopSettings(**inner, Q=500.0, R=0.01, bounds={"z": (-1, 4), "vz": (-1, 1)}),
+        }
+    if architecture == "cascade":
+        return {
+            "outer": LoopSettings(
+                Ts=0.3,
+                N=30,
+                Q=(1.0, 1.0, 50.0),
+                R=100.0,
+                bounds={
+                    "x": (-5, 5),
+                    "y": (-5, 5),
+                    "z": (-1, 4),
+                    "theta": _TILT,
+                    "phi": _TILT,
+                    "vz": (-1, 1),
+                },
+            ),
+            "inner": LoopSettings(
+                Ts=0.1,
+                N=10,
+                Q=(50.0, 150.0, 150.0, 0.01),
+                R=0.1,
+                bounds={
+                    "vz": (-1, 1),
+                    "phi": _TILT,
+                    "theta": _TILT,
+                    "p": _TILT_RATE,
+                    "q": _TILT_RATE,
+                    "r": _YAW_RATE,
+                },
+            ),
+        }
+    raise ParameterError(f"architecture: expected 'siso' or 'cascade', got {architecture!r}")
+
+
+def _replace(obj: Any, changes: Mapping[str, Any]) -> Any:
+    names = {f.name for f in dataclasses.fields(obj)}
+    unknown = sorted(set(changes) - names)
+    if unknown:
+        raise ParameterError(
+            f"{type(obj).__name__}: unknown field(s) {unknown}; allowed: {', '.join(sorted(names))}"
+        )
+    return dataclasses.replace(obj, **changes)
+
+
+def _plain(value: Any) -> Any:
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    return value
+
+
+def settings_to_dict(settings: ControllerSettings) -> dict[str, Any]:
+    """A controller's settings as plain data (lists, dicts, numbers, strings)."""
+    return _plain(settings)

@@ -1,0 +1,93 @@
+"""The one result protocol every run follows: quadrotor flights and LADRC experiments.
+
+Files (:mod:`quadmpc.io.files`), figures and the command line handle any result through
+this protocol, never by its type:
+
+* identity and outcome: ``kind``, ``name``, ``termination``, ``message``;
+* data: :meth:`RunResult.columns` (the time series, named), :meth:`RunResult.units`,
+  :meth:`RunResult.to_pandas`, :meth:`RunResult.tables` (further tables, e.g. per-solve logs);
+* figures of merit: :attr:`RunResult.metrics`;
+* figures: :meth:`RunResult.figures`, and :meth:`RunResult.overlay` for several runs;
+* persistence: :meth:`RunResult.info` (plain data that, with the tables, rebuilds the result
+  through :meth:`RunResult.from_saved`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from enum import StrEnum
+from typing import Any, ClassVar, Protocol, runtime_checkable
+
+import numpy as np
+
+
+class Termination(StrEnum):
+    """Why a run ended."""
+
+    COMPLETED = "completed"
+    """The run reached its end inside its envelope."""
+    NON_FINITE = "non-finite state"
+    """The plant state became NaN or infinite."""
+    DIVERGED = "diverged"
+    """The run left its envelope (position, tilt, body rates, tracking error)."""
+    CONTROLLER_ERROR = "controller error"
+    """The controller raised."""
+    INTERRUPTED = "interrupted"
+    """Stopped by the user (Ctrl-C, SIGTERM); the partial result is kept."""
+
+
+@runtime_checkable
+class RunResult(Protocol):
+    """What every run returns (see the module docstring).
+
+    Attributes
+    ----------
+    kind : str
+        ``"quadrotor"`` or ``"ladrc"``: which class rebuilds a saved result.
+    name : str
+        The run's name (its scenario's).
+    termination : Termination
+    message : str
+        Why it ended, in words.
+    """
+
+    kind: ClassVar[str]
+    name: str
+    termination: Termination
+    message: str
+
+    @property
+    def metrics(self) -> dict[str, Any]: ...
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """The time series as named columns of equal length."""
+
+    def units(self) -> dict[str, str]:
+        """Unit of each column of :meth:`columns` (``""`` for dimensionless)."""
+
+    def to_pandas(self) -> Any:
+        """:meth:`columns` as a :class:`pandas.DataFrame`."""
+
+    def tables(self) -> dict[str, Any]:
+        """Further tables by file stem (e.g. ``{"loops": DataFrame}``), possibly empty."""
+
+    def info(self) -> dict[str, Any]:
+        """Plain data describing the run (parameters, loop layout) for :meth:`from_saved`."""
+
+    def figures(self) -> dict[str, Any]:
+        """The run's figures by file stem (:class:`matplotlib.figure.Figure`)."""
+
+    @classmethod
+    def overlay(cls, results: Mapping[str, Any]) -> dict[str, Any]:
+        """Figures overlaying several runs of this kind, keyed by label."""
+
+    @classmethod
+    def from_saved(
+        cls,
+        info: Mapping[str, Any],
+        series: Any,
+        tables: Mapping[str, Any],
+        status: Mapping[str, Any],
+    ) -> Any:
+        """Rebuild a result from :meth:`info`, the time series, the tables and the saved
+        status (``termination``, ``message``, ``metrics``, ``timing``)."""

@@ -1,0 +1,218 @@
+"""What a closed-loop quadrotor run returns: :class:`SimResult`, a
+:class:`~quadmpc.result.RunResult`."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any, ClassVar
+
+import numpy as np
+
+from quadmpc.control import LoopInfo
+from quadmpc.model import DISTURBANCE_NAMES, INPUT_NAMES, ROTOR_NAMES, STATE_NAMES, QuadParams
+from quadmpc.result import Termination
+
+_STATE_UNITS = ("m",) * 3 + ("m/s",) * 3 + ("rad",) * 3 + ("rad/s",) * 3
+_INPUT_UNITS = ("N", "N·m", "N·m", "N·m")
+_DIST_UNITS = ("m/s²",) * 3 + ("rad/s²",) * 3
+_LOOP_SCALARS = ("t", "status", "fallback", "solve_time", "iterations", "slack")
+
+
+@dataclass(eq=False)
+class SimResult:
+    """Everything a run logged, on the plant grid unless said otherwise.
+
+    Attributes
+    ----------
+    name : str
+        The run's name.
+    t : numpy.ndarray (n,)
+        Plant time grid (s).
+    x : numpy.ndarray (n, 12)
+        True plant state, order :data:`quadmpc.model.STATE_NAMES`.
+    U : numpy.ndarray (n, 4)
+        Body inputs the plant received from ``t[k]`` on (``M·w``, less any motor fault).
+    w : numpy.ndarray (n, 4)
+        Rotor commands the controller sent from ``t[k]`` on.
+    saturated : numpy.ndarray (n, 4) of bool
+        Rotors the mixer clipped.
+    d_true : numpy.ndarray (n, 6)
+        Disturbance accelerations applied to the plant.
+    d_est : numpy.ndarray (n, 6)
+        The controller's acceleration estimates, held between its calls (NaN where a
+        channel is not estimated).
+    ref_pos : numpy.ndarray (n, 3), ref_yaw : numpy.ndarray (n,)
+        The trajectory reference.
+    loops : dict
+        Per control loop: arrays ``t``, ``ref``, ``u``, ``status``, ``fallback``,
+        ``solve_time``, ``iterations``, ``slack`` at that loop's ticks.
+    loop_info : dict of LoopInfo
+        Sample time, reference and input names and bounds of each loop.
+    params : QuadParams
+        The simulated vehicle.
+    reference_kind : str
+        The reference's ``kind`` (``"step"``, ``"circle"``, …; ``"custom"`` if it has none).
+    meta : dict
+        Free plain data carried to files and figures (``figure``, ``description``).
+    termination : Termination
+    message : str
+    timing : dict
+        Wall-clock seconds: ``wall`` (all of :func:`~quadmpc.simulate`), ``setup``
+        (sampling the disturbances, resetting the controller), ``plant``, ``controller``,
+        ``logging`` (the rest).
+    """
+
+    kind: ClassVar[str] = "quadrotor"
+
+    name: str
+    t: np.ndarray
+    x: np.ndarray
+    U: np.ndarray
+    w: np.ndarray
+    saturated: np.ndarray
+    d_true: np.ndarray
+    d_est: np.ndarray
+    ref_pos: np.ndarray
+    ref_yaw: np.ndarray
+    loops: dict[str, dict[str, np.ndarray]]
+    loop_info: dict[str, LoopInfo]
+    params: QuadParams
+    reference_kind: str = "custom"
+    meta: dict[str, Any] = field(default_factory=dict)
+    termination: Termination = Termination.COMPLETED
+    message: str = ""
+    timing: dict[str, float] = field(default_factory=dict)
+
+    @cached_property
+    def metrics(self) -> dict[str, Any]:
+        """Figures of merit (see :func:`quadmpc.simulation.metrics.compute_metrics`)."""
+        from quadmpc.simulation.metrics import compute_metrics
+
+        return compute_metrics(self)
+
+    def _groups(self) -> tuple[tuple[tuple[str, ...], np.ndarray, str, tuple[str, ...]], ...]:
+        return (
+            (STATE_NAMES, self.x, "", _STATE_UNITS),
+            (INPUT_NAMES, self.U, "", _INPUT_UNITS),
+            (ROTOR_NAMES, self.w, "", ("",) * 4),
+            (ROTOR_NAMES, self.saturated, "sat_", ("",) * 4),
+            (DISTURBANCE_NAMES, self.d_true, "d_", _DIST_UNITS),
+            (DISTURBANCE_NAMES, self.d_est, "dhat_", _DIST_UNITS),
+            (("x", "y", "z"), self.ref_pos, "ref_", ("m",) * 3),
+        )
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """The plant-rate time series as named columns."""
+        cols: dict[str, np.ndarray] = {"t": self.t}
+        for names, arr, prefix, _ in self._groups():
+            for i, name in enumerate(names):
+                cols[prefix + name] = arr[:, i]
+        cols["ref_psi"] = self.ref_yaw
+        return cols
+
+    def units(self) -> dict[str, str]:
+        """Unit of each column (SI, radians; ``""`` for rotor commands and flags)."""
+        out = {"t": "s"}
+        for names, _, prefix, units in self._groups():
+            out.update({prefix + n: u for n, u in zip(names, units, strict=True)})
+        out["ref_psi"] = "rad"
+        return out
+
+    def to_pandas(self) -> Any:
+        """The plant-rate time series as a :class:`pandas.DataFrame`."""
+        import pandas as pd
+
+        return pd.DataFrame(self.columns())
+
+    def tables(self) -> dict[str, Any]:
+        """``{"loops": …}``: one row per solve of every loop (reference, input, solver
+        status, fallback, solve time, iterations, slack), columns named by the loop."""
+        import pandas as pd
+
+        frames = []
+        for loop, log in self.loops.items():
+            info = self.loop_info[loop]
+            n = len(log["t"])
+            cols: dict[str, Any] = {"loop": np.full(n, loop)}
+            cols.update({key: log[key] for key in _LOOP_SCALARS})
+            for prefix, names in (("ref_", info.outputs), ("u_", info.inputs)):
+                arr = np.reshape(log[prefix.rstrip("_")], (n, len(names)))
+                cols.update({prefix + name: arr[:, i] for i, name in enumerate(names)})
+            frames.append(pd.DataFrame(cols))
+        return {"loops": pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()}
+
+    def info(self) -> dict[str, Any]:
+        """Plain data for :meth:`from_saved`: the vehicle, the loops, the reference kind."""
+        return {
+            "name": self.name,
+            "params": self.params.to_dict(),
+            "reference_kind": self.reference_kind,
+            "loops": {name: info.to_dict() for name, info in self.loop_info.items()},
+            "meta": dict(self.meta),
+        }
+
+    def figures(self) -> dict[str, Any]:
+        """Thesis-style figures by file stem (:mod:`quadmpc.simulation.figures`)."""
+        from quadmpc.simulation.figures import quadrotor_figures
+
+        return quadrotor_figures(self)
+
+    @classmethod
+    def overlay(cls, results: Mapping[str, SimResult]) -> dict[str, Any]:
+        """The same figures with every run overlaid, labelled by the mapping's keys."""
+        from quadmpc.simulation.figures import quadrotor_figures
+
+        return quadrotor_figures(results)
+
+    @classmethod
+    def from_saved(
+        cls,
+        info: Mapping[str, Any],
+        series: Any,
+        tables: Mapping[str, Any],
+        status: Mapping[str, Any],
+    ) -> SimResult:
+        """Rebuild a saved run (see :class:`~quadmpc.result.RunResult`)."""
+        loop_info = {name: LoopInfo.from_dict(d) for name, d in dict(info["loops"]).items()}
+        frame = tables.get("loops")
+        loops = {}
+        if frame is not None and len(frame):
+            for loop in dict.fromkeys(frame["loop"]):
+                part = frame[frame["loop"] == loop]
+                log = {key: part[key].to_numpy() for key in _LOOP_SCALARS}
+                log["status"] = log["status"].astype(str)
+                log["fallback"] = log["fallback"].astype(str)
+                li = loop_info[str(loop)]
+                log["ref"] = _stack(part, li.outputs, "ref_")
+                log["u"] = _stack(part, li.inputs, "u_")
+                loops[str(loop)] = log
+        params = dict(info["params"])
+        params["drag"] = tuple(params["drag"])
+        result = cls(
+            name=str(info["name"]),
+            t=series["t"].to_numpy(),
+            x=_stack(series, STATE_NAMES),
+            U=_stack(series, INPUT_NAMES),
+            w=_stack(series, ROTOR_NAMES),
+            saturated=_stack(series, ROTOR_NAMES, "sat_").astype(bool),
+            d_true=_stack(series, DISTURBANCE_NAMES, "d_"),
+            d_est=_stack(series, DISTURBANCE_NAMES, "dhat_"),
+            ref_pos=_stack(series, ("x", "y", "z"), "ref_"),
+            ref_yaw=series["ref_psi"].to_numpy(),
+            loops=loops,
+            loop_info=loop_info,
+            params=QuadParams(**params),
+            reference_kind=str(info.get("reference_kind", "custom")),
+            meta=dict(info.get("meta", {})),
+            termination=Termination(status["termination"]),
+            message=str(status["message"]),
+            timing=dict(status.get("timing", {})),
+        )
+        result.__dict__["metrics"] = dict(status["metrics"])  # no recomputation
+        return result
+
+
+def _stack(frame: Any, names: tuple[str, ...], prefix: str = "") -> np.ndarray:
+    return np.column_stack([frame[prefix + n].to_numpy() for n in names])
