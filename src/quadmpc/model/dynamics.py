@@ -1,17 +1,17 @@
 """Nonlinear 12-state quadrotor model, motor mixing and hover trim (thesis Chapter 2).
 
-Frame and sign conventions are those of DESIGN.md: world z up, body FLU, ZYX Euler angles
+Frame and sign conventions are those of docs/conventions.md: world z up, body FLU, ZYX Euler angles
 with ``R = Rz(ψ)·Ry(θ)·Rx(φ)`` (body → world), state
 ``[x, y, z, vx, vy, vz, φ, θ, ψ, p, q, r]`` with world position/velocity and **body**
 rates. The plant keeps the full Euler-rate kinematics (2.28) and the gyroscopic coupling
 ``ω × Iω`` (2.10–2.14).
 
-Thesis errata implemented here (DESIGN.md): (2.5)/(2.8)/(2.9) use the standard ZYX
+Thesis errata implemented here (docs/conventions.md): (2.5)/(2.8)/(2.9) use the standard ZYX
 rotation (ÿ term ``cφ·sθ·sψ − sφ·cψ``); (2.37) mixing signs follow (2.20)–(2.21)/(3.18),
 derived from rotor positions and spin directions.
 
 The numerical kernels are compiled with numba so that the simulator can advance all
-plant steps between two control ticks in one call (DESIGN.md, "Performance").
+plant steps between two control ticks in one call (README.md, "Performance").
 """
 
 from __future__ import annotations
@@ -32,14 +32,14 @@ DISTURBANCE_NAMES = ("ax", "ay", "az", "alpha_x", "alpha_y", "alpha_z")
 NX, NU, ND = 12, 4, 6
 
 # Yaw reaction-torque sign of each rotor: +1 for a rotor that spins clockwise seen from
-# above (its reaction torque on the body points along +z). DESIGN.md: τz = km(w1−w2+w3−w4).
+# above (its reaction torque on the body points along +z). docs/conventions.md: τz = km(w1−w2+w3−w4).
 _YAW_SIGN = np.array([1.0, -1.0, 1.0, -1.0])
 
 
 def rotor_positions(layout: str, arm_length: float) -> np.ndarray:
     """Rotor positions in the body frame, shape (4, 2) as (x, y) in metres.
 
-    ``"+"``: rotor 1 on +x, 2 on +y, 3 on −x, 4 on −y (thesis, DESIGN.md).
+    ``"+"``: rotor 1 on +x, 2 on +y, 3 on −x, 4 on −y (thesis, docs/conventions.md).
     ``"x"``: rotor 1 front-right, 2 rear-right, 3 rear-left, 4 front-left (Crazyflie).
     """
     if layout == "+":
@@ -176,7 +176,7 @@ class Quadrotor:
     M : numpy.ndarray
         Mixing matrix (4, 4): ``[F, τx, τy, τz] = M · w``.
     M_inv : numpy.ndarray
-        Its inverse, the thesis' (2.37) with the DESIGN.md signs.
+        Its inverse, the thesis' (2.37) with the signs of docs/conventions.md.
     """
 
     def __init__(self, params: QuadParams) -> None:

@@ -13,7 +13,7 @@ A subsystem is the linearization restricted to its states, every other state fro
 its trim value; an "input" may be a rotor command, a body input (F, τ) or another state
 (the virtual inputs θ, φ, ż of the outer loops). Because inputs are absolute (not
 deviations), each subsystem carries the affine term of the linearization — for the
-altitude loops this is gravity. With the DESIGN.md frame the signs are ẍ = +gθ and
+altitude loops this is gravity. With the frame of docs/conventions.md the signs are ẍ = +gθ and
 ÿ = −gφ (the thesis' 3.19–3.20 carry NED signs).
 """
 

@@ -7,7 +7,7 @@ field and the value.
 
 Rotor commands are the thesis' normalized squared speeds ``w_i = ω_i²`` in
 ``[w_min, w_max]`` (``[0, 1]`` by default), so ``kf`` is the thrust of one rotor at
-``w = 1`` (N) and ``km`` its yaw reaction torque at ``w = 1`` (N·m) — DESIGN.md erratum 5.
+``w = 1`` (N) and ``km`` its yaw reaction torque at ``w = 1`` (N·m) — docs/conventions.md erratum 5.
 """
 
 from __future__ import annotations
@@ -142,7 +142,7 @@ class QuadParams:
         return data
 
 
-# Thesis Table 3.4, with the units corrected as in DESIGN.md erratum 5: inertias in kg·m²,
+# Thesis Table 3.4, with the units corrected as in docs/conventions.md erratum 5: inertias in kg·m²,
 # kf and km per unit of the normalized command w = ω² ∈ [0, 1].
 QuadParams._PRESETS["thesis"] = {
     "mass": 8.0,  # kg, Table 3.4

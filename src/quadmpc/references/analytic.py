@@ -1,7 +1,7 @@
 """Trajectory references with analytic derivatives and yaw (thesis Section 3.4).
 
 Every reference maps time to a position, its first two derivatives, a yaw angle and its
-rate, in the world frame of DESIGN.md (z up, SI units, radians). The derivatives are exact
+rate, in the world frame of docs/conventions.md (z up, SI units, radians). The derivatives are exact
 (closed form), so an MPC loop can ask for the reference over its whole preview grid
 ``t + Ts·arange(N)`` in one vectorized call::
 
