@@ -191,9 +191,9 @@ def test_bad_step_and_params_type():
         Quadrotor({"mass": 1.0})  # type: ignore[arg-type]
 
 
-U_LIMITS = st.tuples(
-    st.floats(0, 120), st.floats(-8, 8), st.floats(-8, 8), st.floats(-30, 30)
-).map(np.array)
+U_LIMITS = st.tuples(st.floats(0, 120), st.floats(-8, 8), st.floats(-8, 8), st.floats(-30, 30)).map(
+    np.array
+)
 
 
 @settings(max_examples=200, deadline=None)

@@ -17,13 +17,8 @@ ALL_AXES = ["x", "y", "z", "phi", "theta", "psi"]
 
 
 @pytest.fixture(scope="module")
-def preset_scenarios():
-    return {name: quadmpc.load_scenario(name) for name in QUAD_PRESETS}
-
-
-@pytest.fixture(scope="module")
-def preset_runs(preset_scenarios):
-    return {name: quadmpc.simulate_scenario(sc) for name, sc in preset_scenarios.items()}
+def preset_runs(preset_results):
+    return preset_results  # flown once per session (tests/conftest.py)
 
 
 def test_every_thesis_figure_has_a_preset():
