@@ -7,12 +7,6 @@ import pytest
 import quadmpc
 
 
-def pytest_configure(config: pytest.Config) -> None:
-    config.addinivalue_line(
-        "markers", "slow: takes more than a few seconds (deselect with -m 'not slow')"
-    )
-
-
 @pytest.fixture(scope="session")
 def preset_scenarios() -> dict[str, object]:
     """Every preset scenario, by name."""

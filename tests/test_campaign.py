@@ -452,3 +452,12 @@ def test_an_interrupted_run_is_never_saved_as_done(tmp_path, monkeypatch):
     monkeypatch.setattr(QuadrotorScenario, "run", real_run)
     table = cmp.run_campaign(cmp.campaign_from_dict(TINY), out, executor="serial")
     assert len(table) == 4 and set(table["termination"]) == {"completed"}
+
+
+def test_dask_executor_names_the_extra_when_dask_is_missing(monkeypatch):
+    real = cmp.importlib.util.find_spec
+    monkeypatch.setattr(
+        cmp.importlib.util, "find_spec", lambda name: None if name == "distributed" else real(name)
+    )
+    with pytest.raises(ConfigError, match=r"pip install 'quadmpc\[distributed\]'"):
+        cmp._check_executor("dask", None, None)

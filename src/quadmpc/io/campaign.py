@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import copy
 import hashlib
+import importlib.util
 import itertools
 import json
 import multiprocessing
@@ -587,6 +588,11 @@ def _check_executor(kind: str, workers: int | None, scheduler: str | None) -> No
         raise ConfigError(f"--workers {workers}: must be at least 1")
     if kind == "serial" and workers is not None:
         raise ConfigError("--workers: the serial executor runs one run at a time")
+    if kind == "dask" and importlib.util.find_spec("distributed") is None:
+        raise ConfigError(
+            "--executor dask: Dask is not installed; install it with "
+            "pip install 'quadmpc[distributed]' (or use --executor local)"
+        )
     if scheduler is not None and kind != "dask":
         raise ConfigError(f"--scheduler: only for --executor dask, not {kind}")
     if scheduler is not None and workers is not None:

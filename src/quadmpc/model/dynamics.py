@@ -32,7 +32,8 @@ DISTURBANCE_NAMES = ("ax", "ay", "az", "alpha_x", "alpha_y", "alpha_z")
 NX, NU, ND = 12, 4, 6
 
 # Yaw reaction-torque sign of each rotor: +1 for a rotor that spins clockwise seen from
-# above (its reaction torque on the body points along +z). docs/conventions.md: τz = km(w1−w2+w3−w4).
+# above (its reaction torque on the body points along +z): τz = km(w1−w2+w3−w4),
+# docs/conventions.md.
 _YAW_SIGN = np.array([1.0, -1.0, 1.0, -1.0])
 
 

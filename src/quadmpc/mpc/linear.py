@@ -11,7 +11,8 @@ Problem solved at every tick, for the model x+ = A x + B u + d, y = C x (3.1, 3.
 with ``ℓ_N = ||y_N − r_N||²_Q``, or ``||x_N − x_s||²_P`` when a terminal weight ``P`` is given
 (with ``P`` the DARE solution for ``(A, B, CᵀQC, R)`` the first input is the LQR input).
 The input penalty is on ``u − u_s``, the steady-state input that holds the reference under the
-disturbance (docs/conventions.md erratum 7; with ``u_s = 0`` it is the thesis' (3.3)). Constraints (3.2):
+disturbance (docs/conventions.md erratum 7; with ``u_s = 0`` it is the thesis' (3.3)).
+Constraints (3.2):
 hard input bounds, hard input-rate bounds (the first step against the previously applied input),
 soft (exact-penalty) or hard state and output bounds on ``x_1 … x_N``, ``y_1 … y_N``.
 
