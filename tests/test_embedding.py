@@ -1,0 +1,88 @@
+"""The embedding contract: controllers built without a scenario, reset from the full state,
+called at a compatible period (or refused), bounded logs; the object-level simulator."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import quadmpc
+from quadmpc.control import CHANNELS, Controller, ControllerSettings, build_controller
+from quadmpc.errors import TimingError
+from quadmpc.references import make_reference
+from quadmpc.simulation import Plant, make_disturbance, simulate
+
+THESIS = quadmpc.QuadParams.preset("thesis")
+
+
+def _circle(**kw):
+    return make_reference("circle", center=[0, 0, 1], radius=1.5, period=20.0, **kw)
+
+
+def test_object_level_simulation_equals_the_scenario_it_mirrors():
+    settings = ControllerSettings.thesis("siso", estimator="eso", channels=CHANNELS)
+    controller = build_controller(THESIS, settings)
+    assert isinstance(controller, Controller)
+    result = simulate(
+        Plant(THESIS),
+        controller,
+        _circle(),
+        duration=10.0,
+        disturbances=[make_disturbance("random-wind")],
+        seed=1,
+    )
+    scenario = quadmpc.load_scenario(
+        "thesis-fig-4.13", {"duration": 10.0, "controller.estimator.channels": list(CHANNELS)}
+    )
+    again = quadmpc.simulate_scenario(scenario)
+    np.testing.assert_array_equal(result.x, again.x)
+    assert result.metrics["rmse_position"] == again.metrics["rmse_position"]
+
+
+def test_the_one_liner_builds_the_thesis_controller_for_any_vehicle():
+    for name in quadmpc.QuadParams.presets():
+        ctrl = build_controller(quadmpc.QuadParams.preset(name))
+        assert set(ctrl.loops) == {"x", "y", "theta", "phi", "psi", "z"}
+        assert ctrl.base_period == pytest.approx(0.1)
+
+
+def test_reset_starts_the_estimators_from_the_full_state():
+    """Entering the circle at full speed: the ESOs start at the measured rates, not at rest."""
+    ref = _circle(climb_time=0.0, entry_time=0.0)
+    s = ref.sample(0.0)
+    x0 = np.zeros(12)
+    x0[0:3], x0[3:6] = s.pos[0], s.vel[0]
+    ctrl = build_controller(
+        THESIS, ControllerSettings.thesis("siso", estimator="eso", channels=CHANNELS)
+    )
+    ctrl.reset(x0, 0.0)
+    bank = ctrl.estimator._bank.estimate.reshape(-1, 3)
+    np.testing.assert_allclose(bank[:, 1], x0[[3, 4, 5, 9, 10, 11]])  # velocities and rates
+
+
+def test_an_incompatible_call_period_is_refused():
+    ctrl = build_controller(THESIS, ControllerSettings.thesis("siso", estimator="eso"))
+    ref = _circle()
+    x0 = np.zeros(12)
+    x0[0:3] = ref.initial_position
+    ctrl.reset(x0, 0.0)
+    ctrl.update(0.0, x0, ref)
+    ctrl.update(0.005, x0, ref)  # a divisor of the 0.01 s base period is fine
+    with pytest.raises(TimingError, match="call update\\(\\) at every multiple"):
+        ctrl.update(0.0225, x0, ref)  # the 0.01 s ESO tick at 0.02 s was missed
+
+
+@pytest.mark.parametrize(("limit", "kept"), [(None, 40), (0, 0), (7, 7)])
+def test_log_limit_bounds_the_per_solve_log(limit, kept):
+    ctrl = build_controller(THESIS, ControllerSettings.thesis("siso", log_limit=limit))
+    ref = _circle()
+    x0 = np.zeros(12)
+    x0[0:3] = ref.initial_position
+    ctrl.reset(x0, 0.0)
+    for j in range(40):
+        ctrl.update(0.1 * j, x0, ref)
+    log = ctrl.logs()["theta"]
+    assert len(log["t"]) == kept
+    if kept:
+        np.testing.assert_allclose(log["t"], 0.1 * np.arange(40 - kept, 40))  # the latest ones
+    assert ctrl.loops["theta"].log.total == 40
