@@ -1,4 +1,4 @@
-"""Nonlinear 12-state quadrotor model, motor mixing and hover trim (thesis Chapter 2).
+"""Nonlinear quadrotor model, motor mixing, motor dynamics and hover trim (thesis Chapter 2).
 
 Frame and sign conventions are those of DESIGN.md: world z up, body FLU, ZYX Euler angles
 with ``R = Rz(ψ)·Ry(θ)·Rx(φ)`` (body → world), state
@@ -9,6 +9,16 @@ rates. The plant keeps the full Euler-rate kinematics (2.28) and the gyroscopic 
 Thesis errata implemented here (DESIGN.md): (2.5)/(2.8)/(2.9) use the standard ZYX
 rotation (ÿ term ``cφ·sθ·sψ − sφ·cψ``); (2.37) mixing signs follow (2.20)–(2.21)/(3.18),
 derived from rotor positions and spin directions.
+
+Motor dynamics (beyond the thesis, which takes the rotors as instantaneous): each rotor's
+speed follows its command through a first-order lag of time constant τ
+(``QuadParams.motor_time_constant``), ``ω̇_i = (ω_cmd,i − ω_i)/τ``. The lag acts on the rotor
+*speed*, the quantity the identifications measure (e.g. Eschmann et al. 2024 for the
+Crazyflie) and the one simulators filter (RotorPy, Gazebo's motor model); the thesis' input
+``w_i = ω_i²`` (normalized: ``ω_i/ω_max = √w_i``) then responds to a step from rest as
+``w(t) = w_cmd·(1 − e^(−t/τ))²``. The public rotor state is ``w`` (what the thrust and
+torque see, thesis 2.16–2.17); the kernels carry ``√w`` internally. τ = 0 is the thesis'
+instantaneous rotor. See :meth:`Quadrotor.advance_motors` for the integration scheme.
 
 The numerical kernels are compiled with numba so that the simulator can advance all
 plant steps between two control ticks in one call (DESIGN.md, "Performance").
@@ -22,14 +32,20 @@ import numba
 import numpy as np
 
 from quadmpc._validate import as_array, positive
-from quadmpc.errors import ParameterError
+from quadmpc.errors import NonFiniteError, ParameterError
+from quadmpc.model.actuators import CommandDelay, delay_steps
+from quadmpc.model.frames import euler_rates_kernel
+from quadmpc.model.linearize import jacobians
+from quadmpc.model.names import (
+    DISTURBANCE_NAMES,
+    INPUT_NAMES,
+    ND,
+    NU,
+    NX,
+    ROTOR_NAMES,
+    STATE_NAMES,
+)
 from quadmpc.model.params import QuadParams
-
-STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "p", "q", "r")
-ROTOR_NAMES = ("w1", "w2", "w3", "w4")
-INPUT_NAMES = ("F", "tau_x", "tau_y", "tau_z")
-DISTURBANCE_NAMES = ("ax", "ay", "az", "alpha_x", "alpha_y", "alpha_z")
-NX, NU, ND = 12, 4, 6
 
 # Yaw reaction-torque sign of each rotor: +1 for a rotor that spins clockwise seen from
 # above (its reaction torque on the body points along +z). DESIGN.md: τz = km(w1−w2+w3−w4).
@@ -99,35 +115,57 @@ def _derivative_into(x, U, d, pv, out):  # pragma: no cover - compiled
     out[3] = s * (cphi * sth * cpsi + sphi * spsi) - pv[5] / m * x[3] + d[0]
     out[4] = s * (cphi * sth * spsi - sphi * cpsi) - pv[6] / m * x[4] + d[1]
     out[5] = s * (cphi * cth) - g - pv[7] / m * x[5] + d[2]
-    u = sphi * q + cphi * r
-    out[6] = p + u * sth / cth
-    out[7] = cphi * q - sphi * r
-    out[8] = u / cth
+    out[6], out[7], out[8] = euler_rates_kernel(sphi, cphi, sth, cth, p, q, r)
     out[9] = (U[1] + (Iy - Iz) * q * r) / Ix + d[3]
     out[10] = (U[2] + (Iz - Ix) * r * p) / Iy + d[4]
     out[11] = (U[3] + (Ix - Iy) * p * q) / Iz + d[5]
 
 
 @numba.njit(cache=True)
-def _rk4_into(x, U, d, pv, dt, out):  # pragma: no cover - compiled
-    """One classical Runge-Kutta step with U and d held over the step."""
+def _rk4_stages_into(x, U0, Uh, U1, d, pv, dt, out):  # pragma: no cover - compiled
+    """One classical Runge-Kutta step with the body input U(t) known over the step.
+
+    ``U0``, ``Uh``, ``U1`` are U at the start, the middle and the end of the step (the RK4
+    stages' times); ``d`` is held.
+    """
     k1 = np.empty(12)
     k2 = np.empty(12)
     k3 = np.empty(12)
     k4 = np.empty(12)
     tmp = np.empty(12)
-    _derivative_into(x, U, d, pv, k1)
+    _derivative_into(x, U0, d, pv, k1)
     for i in range(12):
         tmp[i] = x[i] + 0.5 * dt * k1[i]
-    _derivative_into(tmp, U, d, pv, k2)
+    _derivative_into(tmp, Uh, d, pv, k2)
     for i in range(12):
         tmp[i] = x[i] + 0.5 * dt * k2[i]
-    _derivative_into(tmp, U, d, pv, k3)
+    _derivative_into(tmp, Uh, d, pv, k3)
     for i in range(12):
         tmp[i] = x[i] + dt * k3[i]
-    _derivative_into(tmp, U, d, pv, k4)
+    _derivative_into(tmp, U1, d, pv, k4)
     for i in range(12):
         out[i] = x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+@numba.njit(cache=True)
+def _rk4_into(x, U, d, pv, dt, out):  # pragma: no cover - compiled
+    """One classical Runge-Kutta step with U and d held over the step."""
+    _rk4_stages_into(x, U, U, U, d, pv, dt, out)
+
+
+@numba.njit(cache=True)
+def _accept(nxt, x, states_out, k):  # pragma: no cover - compiled
+    """Copy the new state ``nxt`` into ``x`` and ``states_out[k]`` if it is finite.
+
+    Returns False, copying nothing, at a non-finite entry.
+    """
+    for i in range(12):
+        if not math.isfinite(nxt[i]):
+            return False
+    for i in range(12):
+        x[i] = nxt[i]
+        states_out[k, i] = nxt[i]
+    return True
 
 
 @numba.njit(cache=True)
@@ -140,12 +178,78 @@ def _advance(x0, U, d_steps, pv, dt, states_out):  # pragma: no cover - compiled
     nxt = np.empty(12)
     for k in range(d_steps.shape[0]):
         _rk4_into(x, U, d_steps[k], pv, dt, nxt)
-        for i in range(12):
-            if not math.isfinite(nxt[i]):
+        if not _accept(nxt, x, states_out, k):
+            return k
+    return d_steps.shape[0]
+
+
+@numba.njit(cache=True)
+def _body_input_into(M, eff, w, out):  # pragma: no cover - compiled
+    """``U = M·(eff ⊙ w)``: body inputs of the delivered rotor ``w`` (2.19–2.22, faults)."""
+    for i in range(4):
+        acc = 0.0
+        for j in range(4):
+            acc += M[i, j] * (eff[j] * w[j])
+        out[i] = acc
+
+
+@numba.njit(cache=True)
+def _advance_motors(
+    x0, w0, w_cmd, eff, d_steps, pv, M, mv, dt, states_out, rotors_out
+):  # pragma: no cover - compiled
+    """Advance len(d_steps) steps of the rigid body and the four motors, command held.
+
+    ``mv = [τ, w_min, w_max]``. The command is clipped to ``[w_min, w_max]``; with τ = 0 the
+    rotors deliver it at once (the RK4 step of :func:`_advance`), otherwise each rotor's
+    normalized speed ``s = √w`` follows its exact solution
+    ``s(t) = s_c + (s₀ − s_c)·e^(−t/τ)`` and the RK4 stages of the rigid body see the body
+    input of that trajectory at their times (start, middle, end of the step). State after
+    step k in ``states_out[k]``, delivered ``w = s²`` in ``rotors_out[k]``. Returns the
+    number of steps completed: it stops early at the first non-finite state.
+    """
+    tau, lo, hi = mv[0], mv[1], mv[2]
+    wc = np.empty(4)
+    for i in range(4):
+        wc[i] = min(max(w_cmd[i], lo), hi)
+    U0 = np.empty(4)
+    if tau == 0.0:
+        _body_input_into(M, eff, wc, U0)
+        done = _advance(x0, U0, d_steps, pv, dt, states_out)
+        for k in range(done):
+            for i in range(4):
+                rotors_out[k, i] = wc[i]
+        return done
+    x = x0.copy()
+    nxt = np.empty(12)
+    a_half = math.exp(-0.5 * dt / tau)
+    a_full = math.exp(-dt / tau)
+    sc = np.empty(4)  # commanded normalized speed √w_cmd
+    s = np.empty(4)  # current normalized speed √w
+    wh = np.empty(4)  # delivered w at mid-step and at the end of the step
+    w1 = np.empty(4)
+    for i in range(4):
+        sc[i] = math.sqrt(wc[i])
+        s[i] = math.sqrt(w0[i])
+    Uh = np.empty(4)
+    U1 = np.empty(4)
+    _body_input_into(M, eff, w0, U0)
+    for k in range(d_steps.shape[0]):
+        for i in range(4):
+            sh = sc[i] + (s[i] - sc[i]) * a_half
+            s[i] = sc[i] + (s[i] - sc[i]) * a_full
+            wh[i] = sh * sh
+            w1[i] = s[i] * s[i]
+        _body_input_into(M, eff, wh, Uh)
+        _body_input_into(M, eff, w1, U1)
+        _rk4_stages_into(x, U0, Uh, U1, d_steps[k], pv, dt, nxt)
+        for i in range(4):
+            if not math.isfinite(w1[i]):
                 return k
-        for i in range(12):
-            x[i] = nxt[i]
-            states_out[k, i] = nxt[i]
+        if not _accept(nxt, x, states_out, k):
+            return k
+        for i in range(4):
+            rotors_out[k, i] = w1[i]
+            U0[i] = U1[i]
     return d_steps.shape[0]
 
 
@@ -186,7 +290,9 @@ class Quadrotor:
         self.M = mixing_matrix(params)
         self.M_inv = np.linalg.inv(self.M)
         self._pv = param_vector(params)
+        self._mv = np.array([params.motor_time_constant, params.w_min, params.w_max])
         self._zero_d = np.zeros(ND)
+        self._full_efficiency = np.ones(NU)
 
     def __repr__(self) -> str:
         return f"Quadrotor({self.params.name!r}, layout={self.params.layout!r})"
@@ -279,7 +385,13 @@ class Quadrotor:
         return self.derivative_u(x, self.unmix(w), d)
 
     def step(self, x: object, w: object, dt: float, d: object | None = None) -> np.ndarray:
-        """One fixed-step RK4 step of length ``dt`` with ``w`` and ``d`` held."""
+        """One fixed-step RK4 step of the rigid body with the rotors delivering ``w``.
+
+        ``w`` (shape (4,)) is what the rotors deliver over the step, used as given (no
+        limits, no motor lag): the thesis' instantaneous rotors. For a vehicle with motor
+        dynamics (``motor_time_constant > 0``), limits and faults use :meth:`step_motors`,
+        which carries the rotor state.
+        """
         out = np.empty(NX)
         _rk4_into(
             as_array(x, "x", (NX,)),
@@ -300,6 +412,147 @@ class Quadrotor:
         after step k is written to ``out[k]``; returns the number of finite steps made.
         """
         return _advance(x, U, d_steps, self._pv, dt, out)
+
+    # -- plant with motor dynamics --------------------------------------------------------
+    def _rotor_state(self, w: object) -> np.ndarray:
+        w = as_array(w, "w", (NU,))
+        lo, hi = self.params.w_min, self.params.w_max
+        if np.any(w < lo) or np.any(w > hi):
+            raise ParameterError(f"w: rotor state must lie in [{lo}, {hi}], got {w}")
+        return w
+
+    def _efficiency(self, efficiency: object | None) -> np.ndarray:
+        if efficiency is None:
+            return self._full_efficiency
+        eff = as_array(efficiency, "efficiency", (NU,))
+        if np.any(eff < 0) or np.any(eff > 1):
+            raise ParameterError(f"efficiency: each rotor's must lie in [0, 1], got {eff}")
+        return eff
+
+    def step_motors(
+        self,
+        x: object,
+        w: object,
+        w_cmd: object,
+        dt: float,
+        d: object | None = None,
+        efficiency: object | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """One plant step with motor dynamics: rigid body and rotor state together.
+
+        The validated one-step form of :meth:`advance_motors` (same scheme, same numbers).
+
+        Parameters
+        ----------
+        x : array_like, shape (12,)
+            Rigid-body state.
+        w : array_like, shape (4,)
+            Rotor state: what each rotor delivers now, ``w_i = ω_i²`` normalized, in
+            ``[w_min, w_max]``.
+        w_cmd : array_like, shape (4,)
+            Rotor command held over the step; clipped to ``[w_min, w_max]``.
+        dt : float
+            Step (s), positive.
+        d : array_like, shape (6,), optional
+            Disturbance accelerations, as in :meth:`derivative_u`.
+        efficiency : array_like, shape (4,), optional
+            Fraction of its thrust and torque each rotor delivers, in ``[0, 1]`` (motor
+            faults); all ones by default.
+
+        Returns
+        -------
+        x_next : numpy.ndarray, shape (12,)
+        w_next : numpy.ndarray, shape (4,)
+
+        Raises
+        ------
+        NonFiniteError
+            If the step produces a non-finite state.
+        """
+        x_out = np.empty((1, NX))
+        w_out = np.empty((1, NU))
+        done = self.advance_motors(
+            as_array(x, "x", (NX,)),
+            self._rotor_state(w),
+            as_array(w_cmd, "w_cmd", (NU,)),
+            self._efficiency(efficiency),
+            self._d(d)[None, :],
+            positive(dt, "dt"),
+            x_out,
+            w_out,
+        )
+        if done == 0:
+            raise NonFiniteError("step_motors: the step produced a non-finite state")
+        return x_out[0], w_out[0]
+
+    def advance_motors(
+        self,
+        x: np.ndarray,
+        w: np.ndarray,
+        w_cmd: np.ndarray,
+        efficiency: np.ndarray,
+        d_steps: np.ndarray,
+        dt: float,
+        x_out: np.ndarray,
+        w_out: np.ndarray,
+    ) -> int:
+        """Advance ``len(d_steps)`` plant steps with motor dynamics, command held (hot path).
+
+        The plant state is the rigid body ``x`` and the rotor state ``w`` (what each rotor
+        delivers, ``w_i = ω_i²`` normalized). Each rotor's speed lags its command:
+        ``ω̇_i = (ω_cmd,i − ω_i)/τ`` with ``τ = params.motor_time_constant``, the command
+        clipped to ``[w_min, w_max]`` (so the rotor state stays there), and the rotor
+        delivers ``efficiency_i·kf·w_i`` of thrust and ``efficiency_i·km·w_i`` of torque into
+        the mixing (2.19–2.22). Over one step of ``dt`` the rotor speeds have the exact
+        solution ``√w(t) = √w_c + (√w₀ − √w_c)·e^(−t/τ)`` (the command is held, so the lag
+        is a linear ODE decoupled from the body); the rigid body takes the classical RK4
+        step with its stages fed the body input of that trajectory at the stage times. This
+        is RK4 on the 16-state system with the rotor components replaced by their exact
+        values: fourth order for the body, exact for the rotors, and stable for any
+        ``τ/dt`` (explicit RK4 on the rotor states would need ``dt < 2.8·τ``). With τ = 0
+        the rotors deliver the clipped command at once and the step is that of
+        :meth:`advance` with ``U = M·(efficiency ⊙ clip(w_cmd))``.
+
+        No validation: float64 arrays of the right shapes, ``w`` within the limits,
+        ``efficiency`` in [0, 1] (see :meth:`step_motors` for the checked form).
+
+        Parameters
+        ----------
+        x : numpy.ndarray, shape (12,)
+            Rigid-body state at the start.
+        w : numpy.ndarray, shape (4,)
+            Rotor state at the start.
+        w_cmd : numpy.ndarray, shape (4,)
+            Rotor command held over the ``n`` steps (after any :class:`CommandDelay`).
+        efficiency : numpy.ndarray, shape (4,)
+            Fraction of thrust and torque each rotor delivers (1: healthy).
+        d_steps : numpy.ndarray, shape (n, 6)
+            Disturbance accelerations of each step.
+        dt : float
+            Plant step (s).
+        x_out : numpy.ndarray, shape (≥ n, 12)
+        w_out : numpy.ndarray, shape (≥ n, 4)
+            Written with the state and the rotor state after step k in row k.
+
+        Returns
+        -------
+        int
+            Steps completed; fewer than ``n`` if a state became non-finite (rows from
+            there on are not written).
+        """
+        return _advance_motors(
+            x, w, w_cmd, efficiency, d_steps, self._pv, self.M, self._mv, dt, x_out, w_out
+        )
+
+    def command_delay(self, dt: float, initial: object) -> CommandDelay:
+        """The FIFO of this vehicle's ``motor_delay`` at plant step ``dt`` (s).
+
+        ``initial`` (shape (4,)) is what the motors receive before the first command has
+        come through. Raises if the delay is not a whole number of plant steps.
+        """
+        return CommandDelay(
+            delay_steps(self.params.motor_delay, dt, "QuadParams.motor_delay"), initial
+        )
 
     # -- trim and linearization -----------------------------------------------------------
     def hover(
@@ -325,8 +578,25 @@ class Quadrotor:
         return x0, w0
 
     def linearize(self, x0: object, w0: object) -> tuple[np.ndarray, np.ndarray]:
-        """Continuous Jacobians ``(A, B) = (∂f/∂x, ∂f/∂w)`` at ``(x0, w0)`` (analytic)."""
-        from quadmpc.model.linearize import jacobians
+        """Continuous Jacobians ``(A, B) = (∂f/∂x, ∂f/∂w)`` at ``(x0, w0)`` (analytic).
 
+        Of the rigid body (2.34–2.35, at any point), with ``w`` what the rotors deliver: the
+        motor lag, when there is one, is not part of this 12-state linearization.
+        """
         A, B_U = jacobians(self.params, as_array(x0, "x0", (NX,)), self.unmix(w0))
         return A, B_U @ self.M
+
+
+__all__ = [
+    "DISTURBANCE_NAMES",
+    "INPUT_NAMES",
+    "ND",
+    "NU",
+    "NX",
+    "ROTOR_NAMES",
+    "STATE_NAMES",
+    "Quadrotor",
+    "mixing_matrix",
+    "param_vector",
+    "rotor_positions",
+]

@@ -27,6 +27,7 @@ import scipy.linalg
 
 from quadmpc._validate import as_array, positive
 from quadmpc.errors import ParameterError, ShapeError
+from quadmpc.model.names import INPUT_NAMES, ND, NU, NX, ROTOR_NAMES, STATE_NAMES
 from quadmpc.model.params import QuadParams
 
 if TYPE_CHECKING:
@@ -130,7 +131,8 @@ class Subsystem:
     ----------
     name : str
     states, inputs : tuple of str
-        Names from :data:`quadmpc.dynamics.STATE_NAMES`, ``ROTOR_NAMES`` or ``INPUT_NAMES``.
+        Names from :data:`quadmpc.model.names.STATE_NAMES`, ``ROTOR_NAMES`` or
+        ``INPUT_NAMES``.
     A, B : numpy.ndarray
         Continuous matrices.
     c : numpy.ndarray
@@ -186,16 +188,14 @@ def subsystem(
     x0, w0 : array_like, optional
         Trim point; hover (:meth:`Quadrotor.hover`) by default.
     """
-    from quadmpc.model.dynamics import INPUT_NAMES, ROTOR_NAMES, STATE_NAMES
-
     if name not in SUBSYSTEMS:
         raise ParameterError(f"unknown subsystem {name!r}; known: {', '.join(SUBSYSTEMS)}")
     if (x0 is None) != (w0 is None):
         raise ParameterError("subsystem: give both x0 and w0, or neither (hover)")
     if x0 is None:
         x0, w0 = quad.hover()
-    x0 = as_array(x0, "x0", (12,))
-    w0 = as_array(w0, "w0", (4,))
+    x0 = as_array(x0, "x0", (NX,))
+    w0 = as_array(w0, "w0", (NU,))
     U0 = quad.unmix(w0)
     A, B_U = jacobians(quad.params, x0, U0)
     f0 = quad.derivative(x0, w0)
@@ -209,7 +209,7 @@ def subsystem(
     A_s = A[np.ix_(si, si)]
     B_s = sources[np.ix_(si, ii)]
     c_s = f0[si] - A_s @ x0[si] - B_s @ source_trim[ii]
-    E_full = np.zeros((12, 6))
+    E_full = np.zeros((NX, ND))
     E_full[3:6, 0:3] = np.eye(3)
     E_full[9:12, 3:6] = np.eye(3)
     E_s = E_full[si]
@@ -229,5 +229,5 @@ def subsystem(
         Ad=Ad,
         Bd=Bd_all[:, :m],
         cd=Bd_all[:, m],
-        Ed=Bd_all[:, m + 1 :].reshape(n, 6),
+        Ed=Bd_all[:, m + 1 :].reshape(n, ND),
     )
