@@ -1,5 +1,8 @@
 """Linearization, ZOH discretization and the decoupled subsystems of both schemes."""
 
+import ast
+import inspect
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -7,6 +10,7 @@ from hypothesis import strategies as st
 
 from quadmpc import QuadParams, Quadrotor, zoh
 from quadmpc.errors import ParameterError, ShapeError
+from quadmpc.model import dynamics, linearize, names
 from quadmpc.model.linearize import SUBSYSTEMS, subsystem
 
 THESIS = Quadrotor(QuadParams.preset("thesis"))
@@ -154,3 +158,48 @@ def test_every_subsystem_builds_and_unknown_is_error():
         assert s.Bd.shape == (len(s.states), len(s.inputs))
     with pytest.raises(ParameterError, match="unknown subsystem"):
         subsystem(THESIS, "roll", 0.1)
+
+
+def _imports(tree):
+    """(module, where) of every import: where is "module", "type-checking" or "nested"."""
+    found = []
+
+    def visit(node, where):
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.ImportFrom) and child.module:
+                found.append((child.module, where))
+            elif isinstance(child, ast.Import):
+                found.extend((a.name, where) for a in child.names)
+            if isinstance(child, ast.If) and "TYPE_CHECKING" in ast.unparse(child.test):
+                visit(child, "type-checking")
+            else:
+                visit(child, where if isinstance(child, ast.If) else "nested")
+
+    visit(tree, "module")
+    return found
+
+
+def test_dynamics_and_linearize_import_each_other_only_one_way_at_module_level():
+    dyn = _imports(ast.parse(inspect.getsource(dynamics)))
+    lin = _imports(ast.parse(inspect.getsource(linearize)))
+    for mods in (dyn, lin):
+        assert ("quadmpc.model.names", "module") in mods
+        # No deferred (function-level) imports of the model's modules.
+        assert not [m for m, where in mods if where == "nested" and m.startswith("quadmpc")]
+    assert ("quadmpc.model.linearize", "module") in dyn
+    # linearize names Quadrotor for type checking only, never imports dynamics at run time.
+    assert {where for m, where in lin if m == "quadmpc.model.dynamics"} <= {"type-checking"}
+
+
+def test_name_tables_are_shared_and_re_exported():
+    for name in (
+        "STATE_NAMES",
+        "ROTOR_NAMES",
+        "INPUT_NAMES",
+        "DISTURBANCE_NAMES",
+        "NX",
+        "NU",
+        "ND",
+    ):
+        assert getattr(dynamics, name) is getattr(names, name)
+    assert (names.NX, names.NU, names.ND) == (12, 4, 6)

@@ -1,14 +1,10 @@
-"""The vehicle: parameters and presets, the nonlinear model with its mixing, its linearization."""
+"""The vehicle: parameters and presets, the nonlinear model with its mixing and motor
+dynamics, its linearization, and attitude/state conversions (:mod:`quadmpc.model.frames`)."""
 
-from quadmpc.model.dynamics import (
-    DISTURBANCE_NAMES,
-    INPUT_NAMES,
-    ROTOR_NAMES,
-    STATE_NAMES,
-    Quadrotor,
-    mixing_matrix,
-)
+from quadmpc.model.actuators import CommandDelay
+from quadmpc.model.dynamics import Quadrotor, mixing_matrix
 from quadmpc.model.linearize import SUBSYSTEMS, Subsystem, jacobians, subsystem, zoh
+from quadmpc.model.names import DISTURBANCE_NAMES, INPUT_NAMES, ROTOR_NAMES, STATE_NAMES
 from quadmpc.model.params import QuadParams
 
 __all__ = [
@@ -17,6 +13,7 @@ __all__ = [
     "ROTOR_NAMES",
     "STATE_NAMES",
     "SUBSYSTEMS",
+    "CommandDelay",
     "QuadParams",
     "Quadrotor",
     "Subsystem",

@@ -204,8 +204,9 @@ def _advance_motors(
     normalized speed ``s = √w`` follows its exact solution
     ``s(t) = s_c + (s₀ − s_c)·e^(−t/τ)`` and the RK4 stages of the rigid body see the body
     input of that trajectory at their times (start, middle, end of the step). State after
-    step k in ``states_out[k]``, delivered ``w = s²`` in ``rotors_out[k]``. Returns the
-    number of steps completed: it stops early at the first non-finite state.
+    step k in ``states_out[k]``, delivered ``w = s²`` in ``rotors_out[k]`` (exactly the
+    clipped command once ``s`` has reached it). Returns the number of steps completed: it
+    stops early at the first non-finite state.
     """
     tau, lo, hi = mv[0], mv[1], mv[2]
     wc = np.empty(4)
@@ -237,8 +238,9 @@ def _advance_motors(
         for i in range(4):
             sh = sc[i] + (s[i] - sc[i]) * a_half
             s[i] = sc[i] + (s[i] - sc[i]) * a_full
-            wh[i] = sh * sh
-            w1[i] = s[i] * s[i]
+            # A rotor that has reached its command delivers exactly the command.
+            wh[i] = wc[i] if sh == sc[i] else sh * sh
+            w1[i] = wc[i] if s[i] == sc[i] else s[i] * s[i]
         _body_input_into(M, eff, wh, Uh)
         _body_input_into(M, eff, w1, U1)
         _rk4_stages_into(x, U0, Uh, U1, d_steps[k], pv, dt, nxt)

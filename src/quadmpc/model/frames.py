@@ -221,9 +221,7 @@ def _attitude_and_rates(euler: object, rates: object, rates_name: str) -> tuple[
         raise ShapeError(f"euler, {rates_name}: shapes differ, {eta.shape} and {w.shape}")
     cth = np.cos(eta[..., 1])
     if np.any(np.abs(cth) < GIMBAL_TOL):
-        raise ParameterError(
-            "euler: θ at ±π/2 (gimbal lock), where W(φ, θ) of (2.28) is singular"
-        )
+        raise ParameterError("euler: θ at ±π/2 (gimbal lock), where W(φ, θ) of (2.28) is singular")
     return np.sin(eta[..., 0]), np.cos(eta[..., 0]), np.sin(eta[..., 1]), cth, w
 
 

@@ -94,9 +94,7 @@ class QuadParams:
             strict = name in _POSITIVE
             if not math.isfinite(value) or value < 0 or (strict and value == 0):
                 need = "positive" if strict else "non-negative"
-                raise ParameterError(
-                    f"QuadParams.{name}: must be finite and {need}, got {value!r}"
-                )
+                raise ParameterError(f"QuadParams.{name}: must be finite and {need}, got {value!r}")
             object.__setattr__(self, name, float(value))
         if not self.w_min < self.w_max:
             raise ParameterError(
