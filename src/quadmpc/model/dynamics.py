@@ -94,7 +94,9 @@ def param_vector(params: QuadParams) -> np.ndarray:
     )
 
 
-@numba.njit(cache=True, fastmath=False)
+# Inlined at numba level into the RK4 steps: keeps the batch kernel as fast as it was with
+# a dedicated held-input RK4 (LLVM alone does not inline it into the four-stage step).
+@numba.njit(cache=True, fastmath=False, inline="always")
 def _derivative_into(x, U, d, pv, out):  # pragma: no cover - compiled
     """State derivative of the rigid body for body inputs U = [F, τx, τy, τz].
 
@@ -511,9 +513,13 @@ class Quadrotor:
         step with its stages fed the body input of that trajectory at the stage times. This
         is RK4 on the 16-state system with the rotor components replaced by their exact
         values: fourth order for the body, exact for the rotors, and stable for any
-        ``τ/dt`` (explicit RK4 on the rotor states would need ``dt < 2.8·τ``). With τ = 0
-        the rotors deliver the clipped command at once and the step is that of
-        :meth:`advance` with ``U = M·(efficiency ⊙ clip(w_cmd))``.
+        ``τ/dt`` (explicit RK4 on the rotor states would need ``dt < 2.8·τ``). When τ is
+        below ``dt`` the body sees a rotor transient that ends inside one step only at the
+        stage times: a first-order error of that one step, which does not grow — keep
+        ``dt ≤ τ`` for accuracy (the presets' τ are 12.5–72 ms). With τ = 0 the rotors
+        deliver the clipped command at once (the rotor state ``w`` is not used) and the
+        step is that of :meth:`advance` with ``U = M·(efficiency ⊙ clip(w_cmd))``, bit for
+        bit.
 
         No validation: float64 arrays of the right shapes, ``w`` within the limits,
         ``efficiency`` in [0, 1] (see :meth:`step_motors` for the checked form).

@@ -53,6 +53,7 @@ GIMBAL_TOL = 1e-9
 """Smallest ``|cos θ|`` for which the Euler-rate map W(φ, θ) is evaluated."""
 
 VelocityFrame = Literal["world", "body"]
+FloatOrArray = float | np.ndarray
 
 
 def _trailing(value: object, name: str, *trailing: int) -> np.ndarray:
@@ -199,7 +200,15 @@ def matrix_to_quaternion(R: object, *, scalar_first: bool = True) -> np.ndarray:
 
 
 # -- body rates and Euler rates (2.28) ------------------------------------------------------
-def euler_rates_from_trig(sphi, cphi, sth, cth, p, q, r):  # type: ignore[no-untyped-def]
+def euler_rates_from_trig(
+    sphi: FloatOrArray,
+    cphi: FloatOrArray,
+    sth: FloatOrArray,
+    cth: FloatOrArray,
+    p: FloatOrArray,
+    q: FloatOrArray,
+    r: FloatOrArray,
+) -> tuple[FloatOrArray, FloatOrArray, FloatOrArray]:
     """``η̇ = W(φ, θ)·ω`` from the sines/cosines of φ, θ and the body rates (thesis 2.28).
 
     ``φ̇ = p + (sφ·q + cφ·r)·tθ``, ``θ̇ = cφ·q − sφ·r``, ``ψ̇ = (sφ·q + cφ·r)/cθ``.
