@@ -392,9 +392,9 @@ class Quadrotor:
         """One fixed-step RK4 step of the rigid body with the rotors delivering ``w``.
 
         ``w`` (shape (4,)) is what the rotors deliver over the step, used as given (no
-        limits, no motor lag): the thesis' instantaneous rotors. For a vehicle with motor
-        dynamics (``motor_time_constant > 0``), limits and faults use :meth:`step_motors`,
-        which carries the rotor state.
+        limits, no motor lag): the thesis' instantaneous rotors, whatever the vehicle's
+        ``motor_time_constant``. For the motor lag, rotor limits and motor faults use
+        :meth:`step_motors`, which carries the rotor state.
         """
         out = np.empty(NX)
         _rk4_into(
