@@ -1,6 +1,6 @@
 """Attitude conversions and the 12-state ↔ rigid-body-state bridge (thesis Section 2.3).
 
-The project's convention (DESIGN.md, README "Conventions"): world frame z up, body frame
+The project's convention (docs/conventions.md): world frame z up, body frame
 FLU, ZYX Euler angles ``η = (φ, θ, ψ)`` with the body → world rotation
 
     R = Rz(ψ)·Ry(θ)·Rx(φ)                                    (thesis 2.4, 2.5 corrected)
