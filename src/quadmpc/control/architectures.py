@@ -27,12 +27,14 @@ from typing import ClassVar
 
 import numpy as np
 
+from quadmpc.control.actuators import RotorModel
 from quadmpc.control.base import Command, LoopInfo, base_period
 from quadmpc.control.estimators import make_estimator
 from quadmpc.control.loops import MPCLoop
 from quadmpc.control.settings import ControllerSettings
 from quadmpc.errors import ParameterError
 from quadmpc.model import INPUT_NAMES, QuadParams, Quadrotor
+from quadmpc.mpc import MPCSolution
 from quadmpc.references import ReferenceLike, ReferenceSample
 
 
@@ -56,8 +58,16 @@ class QuadController(ABC):
         self.quad = quad
         self.settings = settings
         strict = settings.timing == "strict"
+        self.rotors = RotorModel(quad)
         self.loops = {
-            name: MPCLoop(name, loop, quad, log_limit=settings.log_limit, strict_timing=strict)
+            name: MPCLoop(
+                name,
+                loop,
+                quad,
+                log_limit=settings.log_limit,
+                strict_timing=strict,
+                actuator_tau=self.rotors.tau if settings.model_motor_lag else 0.0,
+            )
             for name, loop in settings.loops.items()
         }
         self.estimator = make_estimator(quad, settings.estimator, self.loops, strict=strict)
@@ -69,7 +79,11 @@ class QuadController(ABC):
 
     def _hold(self, w: np.ndarray, t: float) -> None:
         w_sat, sat = self.quad.saturate(w)
-        self.command = Command(t, self.quad.M @ w_sat, w_sat, sat)
+        self._issue(Command(t, self.quad.M @ w_sat, w_sat, sat))
+
+    def _issue(self, command: Command) -> None:
+        self.command = command
+        self.rotors.command(command.w, command.t)
 
     @property
     def disturbance_estimate(self) -> np.ndarray:
@@ -81,17 +95,21 @@ class QuadController(ABC):
         (positions, velocities, angles and rates: an estimator starts from all of them)."""
         for loop in self.loops.values():
             loop.reset(t0)
+        self.rotors.reset(self._w0, t0)  # the rotors hold the hover command at the start
         self._hold(self._w0, t0)
-        self.estimator.reset(t0, np.asarray(x0, dtype=float), self.command.U)
+        self.estimator.reset(t0, np.asarray(x0, dtype=float), self.rotors.U)
 
-    def _loop_d(self, loop: MPCLoop, x: np.ndarray) -> np.ndarray:
-        u_prev = loop.applied_input(self.command.U, self.command.w)
-        return self.estimator.loop_disturbance(loop, x, u_prev)
+    def _solve(self, loop: MPCLoop, t: float, x: np.ndarray, ref: np.ndarray) -> MPCSolution:
+        """Solve ``loop`` with its disturbance estimate, from what the rotors deliver."""
+        delivered = loop.applied_input(self.rotors.U, self.rotors.w)
+        d = self.estimator.loop_disturbance(loop, x, delivered)
+        return loop.solve(t, x, ref, d, delivered)
 
     def update(self, t: float, x: np.ndarray, reference: ReferenceLike) -> Command:
         """Run whatever is due at time ``t`` for the measured state ``x``; return the command."""
         x = np.asarray(x, dtype=float)
-        self.estimator.update(t, x, self.command.U)
+        self.rotors.advance(t)
+        self.estimator.update(t, x, self.rotors.U)
         for name in self.outer_names:
             loop = self.loops[name]
             if loop.schedule.due(t):
@@ -147,7 +165,7 @@ class SISOController(QuadController):
 
     def _solve_outer(self, loop: MPCLoop, t: float, x: np.ndarray, ref: ReferenceLike) -> None:
         s = self._preview(ref, t, loop)
-        loop.solve(t, x, s.pos[:, self._POS[loop.name], None], self._loop_d(loop, x))
+        self._solve(loop, t, x, s.pos[:, self._POS[loop.name], None])
 
     def _solve_inner(
         self, loops: list[MPCLoop], t: float, x: np.ndarray, ref: ReferenceLike
@@ -168,11 +186,11 @@ class SISOController(QuadController):
                     samples[key] = self._preview(ref, t, loop)
                 s = samples[key]
                 r = s.yaw[:, None] if loop.name == "psi" else s.pos[:, 2, None]
-            sol = loop.solve(t, x, r, self._loop_d(loop, x))
+            sol = self._solve(loop, t, x, r)
             U[INPUT_NAMES.index(loop.model.inputs[0])] = sol.u0[0]
         if self.settings.mixer == "priority":
             w, sat = self.quad.mix_prioritized(U)
-            self.command = Command(t, self.quad.M @ w, w, sat)
+            self._issue(Command(t, self.quad.M @ w, w, sat))
         else:
             self._hold(self.quad.mix(U), t)
 
@@ -191,7 +209,7 @@ class CascadeController(QuadController):
 
     def _solve_outer(self, loop: MPCLoop, t: float, x: np.ndarray, ref: ReferenceLike) -> None:
         s = self._preview(ref, t, loop)
-        loop.solve(t, x, s.pos, self._loop_d(loop, x))
+        self._solve(loop, t, x, s.pos)
 
     def _solve_inner(
         self, loops: list[MPCLoop], t: float, x: np.ndarray, ref: ReferenceLike
@@ -202,8 +220,7 @@ class CascadeController(QuadController):
         if self.settings.yaw_compensation:
             tx, ty = yaw_rotate(tx, ty, x[8])
         r = np.column_stack([plan[:, 2], ty, tx, self._preview(ref, t, loop).yaw])
-        sol = loop.solve(t, x, r, self._loop_d(loop, x))
-        self._hold(sol.u0, t)
+        self._hold(self._solve(loop, t, x, r).u0, t)
 
 
 def build_controller(

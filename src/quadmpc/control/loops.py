@@ -19,7 +19,15 @@ import scipy.linalg
 
 from quadmpc.control.settings import LoopSettings
 from quadmpc.errors import ParameterError, TimingError
-from quadmpc.model import INPUT_NAMES, ROTOR_NAMES, STATE_NAMES, SUBSYSTEMS, Quadrotor, Subsystem
+from quadmpc.model import (
+    INPUT_NAMES,
+    ROTOR_NAMES,
+    STATE_NAMES,
+    SUBSYSTEMS,
+    Quadrotor,
+    Subsystem,
+    zoh,
+)
 from quadmpc.model import subsystem as make_subsystem
 from quadmpc.mpc import LinearMPC, MPCSolution
 
@@ -264,8 +272,45 @@ class LoopLog:
         }
 
 
+def with_actuator_lag(model: Subsystem, tau: float) -> tuple[np.ndarray, np.ndarray, list[int]]:
+    """The loop model with the rotor lag as a state: ``(Ad, Bd, lagged)`` at ``model.Ts``.
+
+    Each physical input ``u_j`` (a body input or rotor command, not a virtual input) becomes
+    a state that follows its command with the first-order lag ``u̇_j = (u_cmd,j − u_j)/τ``
+    (the rotors' speed lag, linearized: docs/conventions.md); the command is the new input.
+    The augmented continuous model ``[[A, B_lag], [0, −I/τ]]``, ``[B_virtual; I/τ]`` is
+    discretized exactly (ZOH). The affine and disturbance terms do not reach the lag
+    states, so their increments are the unaugmented model's padded with zeros.
+
+    Returns
+    -------
+    Ad, Bd : numpy.ndarray
+        Shapes ``(n + k, n + k)`` and ``(n + k, m)`` for ``k`` lagged inputs.
+    lagged : list of int
+        The indices of the lagged inputs, in the order of the appended states.
+    """
+    n, m = model.B.shape
+    lagged = [j for j, u in enumerate(model.inputs) if u in INPUT_NAMES or u in ROTOR_NAMES]
+    k = len(lagged)
+    A = np.zeros((n + k, n + k))
+    B = np.zeros((n + k, m))
+    A[:n, :n] = model.A
+    virtual = [j for j in range(m) if j not in lagged]
+    B[:n, virtual] = model.B[:, virtual]
+    for i, j in enumerate(lagged):
+        A[:n, n + i] = model.B[:, j]
+        A[n + i, n + i] = -1.0 / tau
+        B[n + i, j] = 1.0 / tau
+    Ad, Bd = zoh(A, B, model.Ts)
+    return Ad, Bd, lagged
+
+
 class MPCLoop:
     """An MPC on one decoupled subsystem, ticking at its own period.
+
+    With ``actuator_tau > 0`` the prediction model carries the rotor lag of the loop's
+    physical inputs as states (:func:`with_actuator_lag`), started each tick from what the
+    controller's :class:`~quadmpc.control.actuators.RotorModel` says the rotors deliver.
 
     Attributes
     ----------
@@ -289,6 +334,7 @@ class MPCLoop:
         *,
         log_limit: int | None = None,
         strict_timing: bool = True,
+        actuator_tau: float = 0.0,
     ) -> None:
         check_loop(name, settings, quad)
         self.name = name
@@ -319,10 +365,20 @@ class MPCLoop:
             du_lo[j], du_hi[j] = lo, hi
         Q = np.diag(np.broadcast_to(np.asarray(settings.Q, dtype=float), (len(self.outputs),)))
         R = np.diag(np.broadcast_to(np.asarray(settings.R, dtype=float), (len(inputs),)))
+        Ad, Bd = self.model.Ad, self.model.Bd
+        self._lagged: list[int] = []
+        if actuator_tau > 0:
+            Ad, Bd, self._lagged = with_actuator_lag(self.model, actuator_tau)
+            k = len(self._lagged)
+            C = np.hstack([C, np.zeros((C.shape[0], k))])
+            x_lo = np.concatenate([x_lo, np.full(k, -np.inf)])
+            x_hi = np.concatenate([x_hi, np.full(k, np.inf)])
+        self._n = len(states)
+        self._pad = np.zeros(len(self._lagged))
         N, P, Nu = settings.N, None, settings.Nu
         if settings.law == "lqr" or settings.terminal == "dare":
             # The infinite-horizon cost-to-go of the unconstrained loop (DARE).
-            P = scipy.linalg.solve_discrete_are(self.model.Ad, self.model.Bd, C.T @ Q @ C, R)
+            P = scipy.linalg.solve_discrete_are(Ad, Bd, C.T @ Q @ C, R)
         if settings.law == "lqr":
             # Saturated LQR baseline: one step with the DARE terminal weight is the
             # infinite-horizon LQR law (clipped to the input and rate bounds); no state bounds.
@@ -330,8 +386,8 @@ class MPCLoop:
             x_lo = x_hi = None
         self.horizon = N
         self.mpc = LinearMPC(
-            self.model.Ad,
-            self.model.Bd,
+            Ad,
+            Bd,
             C,
             N,
             Q,
@@ -369,12 +425,26 @@ class MPCLoop:
         self.log.clear()
         self.solution = None
 
-    def solve(self, t: float, x: np.ndarray, ref: np.ndarray, d: np.ndarray) -> MPCSolution:
+    def solve(
+        self,
+        t: float,
+        x: np.ndarray,
+        ref: np.ndarray,
+        d: np.ndarray,
+        delivered: np.ndarray | None = None,
+    ) -> MPCSolution:
         """Solve at plant state ``x`` for the reference preview ``ref`` (N, p), log it.
 
-        The log keeps ``ref[0]``, the reference for ``t + Ts`` (the first predicted output).
+        ``d`` is the additive disturbance of the unaugmented model; ``delivered`` the
+        inputs the rotors deliver now (as :meth:`applied_input` returns them), the start of
+        the lag states when the model has them. The log keeps ``ref[0]``, the reference for
+        ``t + Ts`` (the first predicted output).
         """
-        sol = self.mpc.solve(x[self.state_index], ref, d)
+        if self._lagged:
+            start = np.concatenate([x[self.state_index], delivered[self._lagged]])
+            sol = self.mpc.solve(start, ref, np.concatenate([d, self._pad]))
+        else:
+            sol = self.mpc.solve(x[self.state_index], ref, d)
         self.solution = sol
         self.log.record(t, ref[0], sol)
         return sol

@@ -252,6 +252,11 @@ class ControllerSettings:
         ``strict``: :meth:`update` refuses a call that misses a loop or observer tick or
         serves it late (the caller's period is not compatible with the loops'); ``lenient``:
         a late call ticks then and counts the missed ticks in ``skipped_ticks``.
+    model_motor_lag : bool
+        For a vehicle with a motor time constant, the loops' prediction models carry the
+        rotor lag as a state and the estimators are fed the input the rotors deliver (the
+        controller's :class:`~quadmpc.control.actuators.RotorModel`); no effect when the
+        vehicle's time constant is 0 (the thesis vehicle).
     """
 
     architecture: Architecture
@@ -262,6 +267,7 @@ class ControllerSettings:
     mixer: Literal["clip", "priority"] = "clip"
     log_limit: int | None = None
     timing: Literal["strict", "lenient"] = "strict"
+    model_motor_lag: bool = True
 
     def __post_init__(self) -> None:
         if self.architecture not in LOOP_NAMES:

@@ -4,7 +4,8 @@ Kept apart from :mod:`~quadmpc.model.dynamics` and :mod:`~quadmpc.model.lineariz
 both import them at module level without importing each other (no cycle);
 ``quadmpc.model.dynamics`` re-exports them.
 
-* state (thesis 2.23, with body rates, docs/conventions.md): ``[x, y, z, vx, vy, vz, φ, θ, ψ, p, q, r]``;
+* state (thesis 2.23, with body rates, docs/conventions.md):
+  ``[x, y, z, vx, vy, vz, φ, θ, ψ, p, q, r]``;
 * rotor commands ``w_i = ω_i²`` (normalized, thesis 2.16–2.17);
 * body inputs ``U = [F, τx, τy, τz]`` (thesis 2.24);
 * disturbances: world linear accelerations and body angular accelerations.

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from quadmpc.errors import ParameterError
-from quadmpc.model import QuadParams, Quadrotor
+from quadmpc.model import CommandDelay, QuadParams, Quadrotor
 
 
 @dataclass(frozen=True)
@@ -53,7 +53,12 @@ class MotorFault:
 
 
 class Plant:
-    """The simulated quadrotor: its parameters, its model and its motor faults.
+    """The simulated quadrotor: its parameters, its model, its motors and their faults.
+
+    The rotors follow their commands with the vehicle's first-order lag
+    (``QuadParams.motor_time_constant``, instantaneous when 0) after its command delay
+    (``QuadParams.motor_delay``), clipped to the rotor limits; a faulty rotor delivers its
+    ``efficiency`` of thrust and torque (:meth:`quadmpc.model.Quadrotor.advance_motors`).
 
     Parameters
     ----------
@@ -70,6 +75,8 @@ class Plant:
         for i, f in enumerate(self.faults):
             if not isinstance(f, MotorFault):
                 raise ParameterError(f"faults[{i}]: expected MotorFault, got {type(f).__name__}")
+        self._ideal = self.params.motor_time_constant == 0 and self.params.motor_delay == 0
+        self._delay: CommandDelay | None = None
 
     def __repr__(self) -> str:
         return f"Plant({self.params.name!r}, faults={len(self.faults)})"
@@ -82,17 +89,64 @@ class Plant:
                 eff[f.rotor - 1] *= f.efficiency
         return eff
 
-    def body_inputs(self, t: float, w: np.ndarray, U: np.ndarray) -> np.ndarray:
-        """Body inputs the rotors deliver at ``t`` for commands ``w`` (``U = M·w`` if healthy)."""
-        if not self.faults:
-            return U
-        return self.quad.M @ (w * self.rotor_efficiency(t))
+    def initial_rotors(self) -> np.ndarray:
+        """The rotor state at the start: the vehicle's hover command, clipped to the limits
+        (a vehicle that cannot hover starts at full command)."""
+        p = self.params
+        w0 = self.quad.M_inv @ np.array([p.mass * p.g, 0.0, 0.0, 0.0])
+        return np.clip(w0, p.w_min, p.w_max)
+
+    def start(self, dt: float) -> np.ndarray:
+        """Prepare a run at plant step ``dt``; return the initial rotor state."""
+        w0 = self.initial_rotors()
+        self._delay = None if self.params.motor_delay == 0 else self.quad.command_delay(dt, w0)
+        return w0
 
     def advance(
-        self, x: np.ndarray, U: np.ndarray, d_steps: np.ndarray, dt: float, out: np.ndarray
+        self,
+        t: float,
+        x: np.ndarray,
+        w: np.ndarray,
+        w_cmd: np.ndarray,
+        d_steps: np.ndarray,
+        dt: float,
+        x_out: np.ndarray,
+        w_out: np.ndarray,
+        U_out: np.ndarray,
     ) -> int:
-        """Advance ``len(d_steps)`` RK4 steps with body inputs ``U`` held (compiled).
+        """Advance ``len(d_steps)`` plant steps from ``(x, w)`` with the command ``w_cmd``
+        issued at time ``t`` (compiled).
 
-        The state after step k is written to ``out[k]``; returns the number of finite steps.
+        Writes the rigid-body and rotor states after step k into ``x_out[k]``, ``w_out[k]``
+        and the body inputs the rotors delivered during step k into ``U_out[k]``; returns
+        the number of finite steps made.
         """
-        return self.quad.advance(x, U, d_steps, dt, out)
+        eff = self.rotor_efficiency(t) if self.faults else _HEALTHY
+        if self._ideal:
+            w_now = np.clip(w_cmd, self.params.w_min, self.params.w_max)
+            U = self.quad.M @ (w_now * eff) if self.faults else self.quad.M @ w_now
+            U_out[:] = U
+            w_out[: d_steps.shape[0]] = w_now
+            return self.quad.advance(x, U, d_steps, dt, x_out)
+        segments = (
+            [(w_cmd, d_steps.shape[0])]
+            if self._delay is None
+            else self._delay.schedule(w_cmd, d_steps.shape[0])
+        )
+        k, x0, w0 = 0, x, w
+        for w_seg, count in segments:
+            part = slice(k, k + count)
+            done = self.quad.advance_motors(
+                x0, w0, w_seg, eff, d_steps[part], dt, x_out[part], w_out[part]
+            )
+            # What the rotors delivered during each step: their state at its start.
+            starts = np.vstack([w0[None, :], w_out[k : k + max(done - 1, 0)]])
+            U_out[k : k + done] = (starts[:done] * eff) @ self.quad.M.T
+            if done < count:
+                return k + done
+            k += count
+            x0, w0 = x_out[k - 1], w_out[k - 1]
+        return k
+
+
+_HEALTHY = np.ones(4)

@@ -165,8 +165,10 @@ def simulate(
         x[0, 8] = reference.initial_yaw
     else:
         x[0] = as_array(x0, "x0", (12,))
-    U = np.empty((n, 4))
-    w = np.empty((n, 4))
+    U = np.zeros((n, 4))
+    w = np.zeros((n, 4))
+    rotors = np.empty((n, 4))  # what each rotor delivers (its state), before any fault
+    rotors[0] = plant.start(dt)
     sat = np.zeros((n, 4), dtype=bool)
     d_est = np.empty((n, 6))
     controller.reset(x[0].copy(), 0.0)
@@ -189,13 +191,21 @@ def simulate(
             c1 = time.perf_counter()
             steps = min(per_tick, n_steps - k)
             filled = k + steps  # rows [k, filled) carry this command
-            U_plant = plant.body_inputs(k * dt, cmd.w, cmd.U)
-            U[k:filled] = U_plant
             w[k:filled] = cmd.w
             sat[k:filled] = cmd.saturated
             d_est[k:filled] = controller.disturbance_estimate
             p0 = time.perf_counter()
-            done = plant.advance(x[k], U_plant, d_true[k:filled], dt, x[k + 1 : filled + 1])
+            done = plant.advance(
+                k * dt,
+                x[k],
+                rotors[k],
+                cmd.w,
+                d_true[k:filled],
+                dt,
+                x[k + 1 : filled + 1],
+                rotors[k + 1 : filled + 1],
+                U[k:filled],
+            )
             p1 = time.perf_counter()
             t_ctrl += c1 - c0
             t_plant += p1 - p0
@@ -213,12 +223,12 @@ def simulate(
     except KeyboardInterrupt:  # Ctrl-C: stop cleanly and return what was simulated
         termination = Termination.INTERRUPTED
         message = f"interrupted at t = {last * dt:.3f} s"
-    # A last state no command acted on repeats the one before it (no command at all: zeros).
-    if 0 < last and last >= filled:
+    # The last state (no command acted on it, or the step that failed from it) repeats the
+    # row before it; with no command at all the inputs stay zero.
+    if last > 0:
         for arr in (U, w, sat, d_est):
             arr[last] = arr[last - 1]
     elif filled == 0:
-        U[0] = w[0] = 0.0
         d_est[0] = np.nan
     keep = slice(0, last + 1)
     s = reference.sample(t[keep])

@@ -1,0 +1,67 @@
+"""The controller's own model of the rotors: what they deliver, given what it commanded.
+
+Rotors do not follow their commands at once: their speed lags with the vehicle's motor time
+constant τ (``QuadParams.motor_time_constant``; ``ω̇ = (ω_cmd − ω)/τ``, the plant's law in
+:meth:`quadmpc.model.Quadrotor.advance_motors`). A controller that knows τ runs this model
+on its own commands so that its estimators are fed the input the rotors really delivered
+(an ESO fed the command would read the lag as a disturbance) and its MPC loops start their
+prediction from the rotors' current output (:class:`~quadmpc.control.loops.MPCLoop` with the
+lag as a state). With τ = 0 the delivered input is the command.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from quadmpc.model import Quadrotor
+
+
+class RotorModel:
+    """The delivered rotor commands ``w`` (and body inputs ``U = M·w``) over time.
+
+    Parameters
+    ----------
+    quad : Quadrotor
+        The controller's model of the vehicle (its τ, limits and mixing).
+    """
+
+    def __init__(self, quad: Quadrotor) -> None:
+        self._quad = quad
+        self.tau = quad.params.motor_time_constant
+        self._lo, self._hi = quad.params.w_min, quad.params.w_max
+        self.reset(np.zeros(4), 0.0)
+
+    def reset(self, w: np.ndarray, t: float) -> None:
+        """The rotors deliver ``w`` at time ``t`` and are commanded to keep it."""
+        self._w = np.clip(np.asarray(w, dtype=float), self._lo, self._hi)
+        self._cmd = self._w.copy()
+        self._t = t
+        self.U = self._quad.M @ self._w
+
+    @property
+    def w(self) -> np.ndarray:
+        """What the rotors deliver now (normalized ``ω²``)."""
+        return self._w
+
+    def advance(self, t: float) -> None:
+        """Age the model to time ``t`` under the command held since the last one."""
+        dt = t - self._t
+        if dt <= 0:
+            return
+        self._t = t
+        if self.tau == 0:
+            return
+        decay = math.exp(-dt / self.tau)
+        root = np.sqrt(self._cmd) + (np.sqrt(self._w) - np.sqrt(self._cmd)) * decay
+        self._w = root * root
+        self.U = self._quad.M @ self._w
+
+    def command(self, w: np.ndarray, t: float) -> None:
+        """A new command at time ``t`` (already within the limits)."""
+        self.advance(t)
+        self._cmd = w
+        if self.tau == 0:
+            self._w = w
+            self.U = self._quad.M @ w
