@@ -196,9 +196,19 @@ class DiscreteLuenberger:
         return self._A - LC @ self._A if self._form == "current" else self._A - LC
 
     @property
+    def gain(self) -> np.ndarray:
+        """Observer gain L of the update equations, shape (n, p)."""
+        return self._L.copy()
+
+    @property
     def estimate(self) -> np.ndarray:
         """Copy of the latest full estimate x̂."""
         return self._x.copy()
+
+    @property
+    def initial_estimate(self) -> np.ndarray:
+        """Copy of the estimate :meth:`reset` restarts from by default."""
+        return self._x0.copy()
 
     def reset(self, x0: object | None = None) -> None:
         """Restart from ``x0`` (default: the initial estimate given at construction)."""
@@ -238,3 +248,121 @@ class DiscreteLuenberger:
             self._x = prior
         self._innovation = innovation
         return self._x.copy()
+
+
+def _fmt(v: np.ndarray) -> str:
+    return "[" + ", ".join(f"{c:.3g}" for c in v) + "]"
+
+
+def check_augmented_observable(A: np.ndarray, E: np.ndarray, C: np.ndarray) -> None:
+    """Raise ObservabilityError unless the augmented pair of (3.27) is observable.
+
+    The augmented matrix ``[[A, E], [0, I]]`` has the eigenvalues of A plus the disturbance
+    eigenvalue 1. By the PBH test the pair is observable exactly when (A, C) is observable
+    and ``[[A − I, E], [C, 0]]`` has full column rank; a null vector ``(x, d)`` of that
+    matrix is a constant disturbance d whose steady-state effect x is invisible in y.
+    """
+    n, nd = E.shape
+    p = C.shape[0]
+    M = np.block([[A - np.eye(n), E], [C, np.zeros((p, nd))]])
+    null = np.linalg.svd(M)[2][numerical_rank(M) :]
+    if null.size:
+        # Report the lost direction with the largest disturbance part, if there is one.
+        v = max(null, key=lambda w: float(np.linalg.norm(w[n:])))
+        x_part, d_part = v[:n], v[n:]
+        d_norm = float(np.linalg.norm(d_part))
+        if d_norm > 1e-6:
+            d_dir = d_part / d_norm
+            hint = (
+                f" ({nd} disturbances need at least {nd} independent outputs; C has {p} rows)"
+                if nd > p
+                else ""
+            )
+            raise ObservabilityError(
+                f"the disturbance direction d ∝ {_fmt(d_dir)} (entering as E·d ∝ "
+                f"{_fmt(E @ d_dir)}) cannot be seen from y = C·x: its only effect is the "
+                f"steady-state offset x = {_fmt(x_part / d_norm)}, which C does not "
+                f"measure{hint}; choose another E or measure more outputs"
+            )
+        raise ObservabilityError(
+            f"the state mode x ∝ {_fmt(x_part)} at eigenvalue 1 of A is not observable from C"
+        )
+    rank = numerical_rank(observability_matrix(A, C))
+    if rank < n:
+        raise ObservabilityError(
+            f"(A, C) is not observable: the observability matrix has rank {rank} < {n}"
+        )
+
+
+def augmented_model(
+    A: object, B: object, C: object, E: object | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Validate a discrete model and augment it with a constant disturbance (3.25–3.27).
+
+    ``x(k+1) = A·x(k) + B·u(k) + E·d(k)``, ``d(k+1) = d(k)``, ``y = C·x`` becomes::
+
+        x_a = [x; d],  A_a = [[A, E], [0, I]],  B_a = [B; 0],  C_a = [C, 0]     (3.27)
+
+    Parameters
+    ----------
+    A, B, C : array_like, shapes (n, n), (n, m), (p, n)
+    E : array_like, shape (n, nd), or None
+        Disturbance direction; the identity (3.27) if None.
+
+    Returns
+    -------
+    A_a, B_a, C_a : numpy.ndarray
+    n : int
+        Number of physical states (the disturbance occupies ``x_a[n:]``).
+
+    Raises
+    ------
+    ShapeError, NonFiniteError
+        For inconsistent or non-finite matrices.
+    ObservabilityError
+        If the augmented pair is unobservable (:func:`check_augmented_observable`).
+    """
+    A = as_array(A, "A", (None, None))
+    n = A.shape[0]
+    if A.shape != (n, n):
+        raise ShapeError(f"A: expected a square matrix, got {A.shape}")
+    B = as_array(B, "B", (n, None))
+    C = as_array(C, "C", (None, n))
+    E = np.eye(n) if E is None else as_array(E, "E", (n, None))
+    nd = E.shape[1]
+    check_augmented_observable(A, E, C)
+    A_a = np.block([[A, E], [np.zeros((nd, n)), np.eye(nd)]])
+    B_a = np.vstack([B, np.zeros((nd, B.shape[1]))])
+    C_a = np.hstack([C, np.zeros((C.shape[0], nd))])
+    return A_a, B_a, C_a, n
+
+
+class AugmentedObserver(DiscreteLuenberger):
+    """A :class:`DiscreteLuenberger` of the augmented state ``x_a = [x; d]`` (3.27).
+
+    Adds the views :attr:`state` (``x̂``) and :attr:`disturbance` (``d̂``) of the estimate;
+    the gain design is the subclass's.
+    """
+
+    def __init__(
+        self,
+        A_a: np.ndarray,
+        B_a: np.ndarray,
+        C_a: np.ndarray,
+        L: np.ndarray,
+        form: Form,
+        x0: object | None,
+        n_states: int,
+    ) -> None:
+        super().__init__(A_a, B_a, C_a, L, form, x0)
+        self._n = n_states
+
+    @property
+    def state(self) -> np.ndarray:
+        """Latest state estimate x̂, shape (n,)."""
+        return self._x[: self._n].copy()
+
+    @property
+    def disturbance(self) -> np.ndarray:
+        """Latest disturbance estimate d̂, shape (nd,)."""
+        return self._x[self._n :].copy()
