@@ -8,6 +8,7 @@ built. This module holds what they share.
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 import numpy as np
@@ -28,6 +29,17 @@ def vector(value: object, name: str, size: int) -> np.ndarray:
     if arr.ndim == 0 and size == 1:
         arr = arr.reshape(1)
     return as_array(arr, name, (size,))
+
+
+def input_gain(value: float, name: str) -> float:
+    """Return ``value`` as a float if finite and non-zero (an input gain), else raise."""
+    try:
+        gain = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name}: expected a number, got {value!r}") from None
+    if not math.isfinite(gain) or gain == 0.0:
+        raise ParameterError(f"{name}: the input gain must be finite and non-zero, got {value!r}")
+    return gain
 
 
 def check_form(form: str) -> Form:

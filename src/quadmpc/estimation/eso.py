@@ -9,6 +9,25 @@ with ones on the first superdiagonal of A, ``B = b0·e_n`` and ``C = e_1``. The 
 the last state, f̂, is in units of the n-th output derivative — an acceleration for the
 thesis' second-order channels (m/s² for z, rad/s² for the angles).
 
+Known linear damping (beyond the thesis)
+----------------------------------------
+The discrete ESO accepts a known damping ``drag`` on the highest derivative,
+``y⁽ⁿ⁾ = −drag·y⁽ⁿ⁻¹⁾ + f + b0·u`` (``A[n−1, n−1] = −drag``): for a translational channel
+with linear drag force −c·v, ``drag = c/m`` (1/s), the term the MPC models carry as
+``A[1, 1] = −c/m``. Without it the ESO's f̂ contains ``−(c/m)·v``, which an MPC whose model
+already has the drag subtracts a second time.
+
+Velocity ESO
+------------
+For a translational channel whose velocity is measured, the ESO of order n = 1 on the
+*measured velocity* — ``x̂ = [v, f]``, ``v̇ = −drag·v + b0·u + f``, ``y = v`` — estimates f
+without differentiating position twice: its f̂ responds to velocity noise like a first
+derivative (noise std ∝ ω^1.5) where the thesis' position ESO responds to position noise
+like a second derivative (∝ ω^2.5). ``DiscreteESO(1, b0, Ts, s_eso=…, drag=c/m)`` is that
+observer; a measured position adds little to it (f acts on v̇ directly), and fusing both
+measurements optimally is the Kalman filter's job
+(:meth:`quadmpc.estimation.DisturbanceKalmanFilter.for_channel`).
+
 Relation to the MPC's additive disturbance (3.25, 4.38)
 -------------------------------------------------------
 The MPC's inner loops predict the n physical states with ``x(k+1) = A_i·x(k) + B_i·u(k) + d``
@@ -24,7 +43,6 @@ must be subtracted from f̂ before the conversion, or it is counted twice.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -35,6 +53,7 @@ from quadmpc.estimation._observer import (
     DiscreteLuenberger,
     Form,
     check_form,
+    input_gain,
     place_observer,
     pole_array,
     real_polynomial,
@@ -63,17 +82,9 @@ def _order(order: int) -> int:
     return int(order)
 
 
-def _b0(b0: float) -> float:
-    try:
-        value = float(b0)
-    except (TypeError, ValueError):
-        raise ParameterError(f"b0: expected a number, got {b0!r}") from None
-    if not math.isfinite(value) or value == 0.0:
-        raise ParameterError(f"b0: the input gain must be finite and non-zero, got {b0!r}")
-    return value
-
-
-def eso_model(order: int, b0: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def eso_model(
+    order: int, b0: float, drag: float = 0.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Continuous ESO model ``(A, B, C)`` of order n, dimension n + 1 (4.2–4.3, 4.15–4.16).
 
     Parameters
@@ -82,11 +93,15 @@ def eso_model(order: int, b0: float) -> tuple[np.ndarray, np.ndarray, np.ndarray
         Plant order n ≥ 1.
     b0 : float
         Known (estimated) input gain, non-zero.
+    drag : float
+        Known damping of the highest derivative (1/s), ``A[n−1, n−1] = −drag``; zero in
+        the thesis (see the module docstring).
     """
     n = _order(order)
     A = np.eye(n + 1, k=1)
+    A[n - 1, n - 1] = -positive(drag, "drag", allow_zero=True)
     B = np.zeros((n + 1, 1))
-    B[n - 1, 0] = _b0(b0)
+    B[n - 1, 0] = input_gain(b0, "b0")
     C = np.zeros((1, n + 1))
     C[0, 0] = 1.0
     return A, B, C
@@ -115,14 +130,15 @@ def eso_gains(order: int, poles: float | Sequence[float]) -> np.ndarray:
 
 
 def discrete_eso_model(
-    order: int, b0: float, Ts: float
+    order: int, b0: float, Ts: float, drag: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """ZOH-discretized ESO model ``(A_d, B_d, C_d)`` (4.31–4.32).
 
-    For n = 2: ``A_d = [[1, Ts, Ts²/2], [0, 1, Ts], [0, 0, 1]]``,
-    ``B_d = [b0·Ts²/2, b0·Ts, 0]ᵀ``, ``C_d = C`` and ``D_d = 0``.
+    For n = 2 without drag: ``A_d = [[1, Ts, Ts²/2], [0, 1, Ts], [0, 0, 1]]``,
+    ``B_d = [b0·Ts²/2, b0·Ts, 0]ᵀ``, ``C_d = C`` and ``D_d = 0``. ``drag`` as in
+    :func:`eso_model`.
     """
-    A, B, C = eso_model(order, b0)
+    A, B, C = eso_model(order, b0, drag)
     Ad, Bd = zoh(A, B, positive(Ts, "Ts"))
     return Ad, Bd, C
 
@@ -146,7 +162,11 @@ def discrete_eso_gains_closed_form(z_eso: float, Ts: float) -> np.ndarray:
 
 
 def discrete_eso_gains(
-    order: int, Ts: float, z_poles: float | Sequence[complex], form: Form = "current"
+    order: int,
+    Ts: float,
+    z_poles: float | Sequence[complex],
+    form: Form = "current",
+    drag: float = 0.0,
 ) -> np.ndarray:
     """Discrete ESO gains by numeric placement, any order (4.25, 4.28).
 
@@ -154,14 +174,15 @@ def discrete_eso_gains(
     ``A_d − β·C_d`` (prediction form) at ``z_poles``; the current form is a prediction
     observer of the pair ``(A_d, C_d·A_d)``. Ackermann's formula is used, so a common pole
     of multiplicity n + 1 is placed exactly (:func:`scipy.signal.place_poles` cannot place a
-    pole more often than the number of outputs). The gains do not depend on b0.
+    pole more often than the number of outputs). The gains do not depend on b0; they do
+    depend on ``drag`` (as in :func:`eso_model`).
 
     Returns
     -------
     numpy.ndarray, shape (n + 1,)
     """
     n = _order(order)
-    Ad, _, Cd = discrete_eso_model(n, 1.0, Ts)
+    Ad, _, Cd = discrete_eso_model(n, 1.0, Ts, drag)
     z = pole_array(z_poles, "z_poles", n + 1, discrete=True)
     C_eff = Cd @ Ad if check_form(form) == "current" else Cd
     return place_observer(Ad, C_eff, z)[:, 0]
@@ -187,7 +208,7 @@ class ESO:
     def __init__(self, order: int, b0: float, poles: float | Sequence[float]) -> None:
         self._A, self._B, self._C = eso_model(order, b0)
         self._n = _order(order)
-        self._b0 = _b0(b0)
+        self._b0 = input_gain(b0, "b0")
         self._poles = pole_array(poles, "poles", self._n + 1, discrete=False)
         self._beta = eso_gains(self._n, self._poles)
 
@@ -243,6 +264,9 @@ class ESO:
 class DiscreteESO(DiscreteLuenberger):
     """Discrete linear ESO on the ZOH model (4.24–4.34).
 
+    ``order=2`` fed the measured position (angle) is the thesis' observer; ``order=1`` fed
+    the measured velocity (rate) is the velocity ESO of the module docstring.
+
     Parameters
     ----------
     order : int
@@ -261,11 +285,15 @@ class DiscreteESO(DiscreteLuenberger):
         meaning of :meth:`update` in each form.
     x0 : array_like, shape (n + 1,), optional
         Initial estimate (zeros by default).
+    drag : float
+        Known damping of y⁽ⁿ⁻¹⁾ (1/s), e.g. c/m of a translational channel (module
+        docstring); zero in the thesis.
 
     Notes
     -----
-    The gains come from the closed form (4.34) for n = 2, the current form and a common
-    pole, and from numeric placement (:func:`discrete_eso_gains`) otherwise; the two agree.
+    The gains come from the closed form (4.34) for n = 2, the current form, a common pole
+    and no drag, and from numeric placement (:func:`discrete_eso_gains`) otherwise; the two
+    agree where both apply.
     """
 
     def __init__(
@@ -278,8 +306,10 @@ class DiscreteESO(DiscreteLuenberger):
         z_poles: float | Sequence[complex] | None = None,
         form: Form = "current",
         x0: object | None = None,
+        drag: float = 0.0,
     ) -> None:
         n = _order(order)
+        drag = positive(drag, "drag", allow_zero=True)
         Ts = positive(Ts, "Ts")
         form = check_form(form)
         if (s_eso is None) == (z_poles is None):
@@ -287,13 +317,14 @@ class DiscreteESO(DiscreteLuenberger):
         if s_eso is not None:
             z_poles = np.exp(pole_array(s_eso, "s_eso", n + 1, discrete=False) * Ts)
         z = pole_array(z_poles, "z_poles", n + 1, discrete=True)
-        if n == 2 and form == "current" and np.all(z == z[0]) and z[0].imag == 0.0:
+        closed_form = n == 2 and form == "current" and drag == 0.0
+        if closed_form and np.all(z == z[0]) and z[0].imag == 0.0:
             beta = discrete_eso_gains_closed_form(z[0].real, Ts)
         else:
-            beta = discrete_eso_gains(n, Ts, z, form)
-        Ad, Bd, Cd = discrete_eso_model(n, b0, Ts)
+            beta = discrete_eso_gains(n, Ts, z, form, drag)
+        Ad, Bd, Cd = discrete_eso_model(n, b0, Ts, drag)
         super().__init__(Ad, Bd, Cd, beta.reshape(-1, 1), form, x0)
-        self._n, self._b0, self._Ts, self._z = n, _b0(b0), Ts, z
+        self._n, self._b0, self._Ts, self._z, self._drag = n, input_gain(b0, "b0"), Ts, z, drag
 
     @property
     def order(self) -> int:
@@ -309,6 +340,11 @@ class DiscreteESO(DiscreteLuenberger):
     def Ts(self) -> float:
         """Sample time (s)."""
         return self._Ts
+
+    @property
+    def drag(self) -> float:
+        """Known damping of y⁽ⁿ⁻¹⁾ in the observer's model (1/s)."""
+        return self._drag
 
     @property
     def z_poles(self) -> np.ndarray:
@@ -346,9 +382,9 @@ class DiscreteESO(DiscreteLuenberger):
     def state_disturbance(self, known_acceleration: float = 0.0) -> np.ndarray:
         """The MPC's per-step additive disturbance d of (3.25)/(4.38) for the n states.
 
-        ``d = A_d[:n, n]·(f̂ − known_acceleration)`` — ``[Ts²/2, Ts]·f̂`` for n = 2 — the
-        increment a total disturbance held over one sample period adds to the physical
-        states (see the module docstring).
+        ``d = A_d[:n, n]·(f̂ − known_acceleration)`` — ``[Ts²/2, Ts]·f̂`` for n = 2 without
+        drag — the increment a total disturbance held over one sample period adds to the
+        physical states (see the module docstring).
 
         Parameters
         ----------
