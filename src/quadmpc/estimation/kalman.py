@@ -47,6 +47,8 @@ from quadmpc.model.linearize import zoh
 
 # Relative tolerance of the symmetry and semi-definiteness checks of W and R.
 _COV_RTOL = 1e-10
+# A steady-state filter whose error spectral radius is closer to 1 is treated as unstable.
+_STABLE_MARGIN = 1e-9
 
 
 def _covariance(value: object, name: str, size: int, *, definite: bool) -> np.ndarray:
@@ -164,16 +166,21 @@ class DisturbanceKalmanFilter(AugmentedObserver):
         na, p = A_a.shape[0], C_a.shape[0]
         W = _covariance(W, "W", na, definite=False)
         R = _covariance(R, "R", p, definite=True)
+        unstable = (
+            "W: the Riccati equation has no stabilizing solution{}; every disturbance and "
+            "every undamped state mode must be driven by process noise"
+        )
         try:
             P = scipy.linalg.solve_discrete_are(A_a.T, C_a.T, W, R)
         except (np.linalg.LinAlgError, ValueError) as exc:
-            raise ParameterError(
-                f"W: the Riccati equation has no stabilizing solution ({exc}); every "
-                "disturbance and every undamped state mode must be driven by process noise"
-            ) from None
+            raise ParameterError(unstable.format(f" ({exc})")) from None
         S = C_a @ P @ C_a.T + R
         K = np.linalg.solve(S, C_a @ P).T  # P·C_aᵀ·S⁻¹ (S and P symmetric)
         I_KC = np.eye(na) - K @ C_a
+        # Without noise on a unit-circle mode the solver may return a non-stabilizing P.
+        rho = float(np.max(np.abs(np.linalg.eigvals(I_KC @ A_a))))
+        if not rho < 1.0 - _STABLE_MARGIN:
+            raise ParameterError(unstable.format(f" (error spectral radius {rho:.12g})"))
         # Joseph form: symmetric and positive semi-definite by construction.
         self._P_prior = 0.5 * (P + P.T)
         self._P_post = I_KC @ self._P_prior @ I_KC.T + K @ R @ K.T
