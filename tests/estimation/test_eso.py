@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
+import scipy.linalg
 
 from quadmpc.errors import NonFiniteError, ParameterError, ShapeError
 from quadmpc.estimation import (
@@ -259,3 +262,42 @@ def test_bad_input():
         eso.update(0.0, float("inf"))
     with pytest.raises(ShapeError, match="y"):
         eso.update([1.0, 2.0], 0.0)
+
+
+def _drag_plant_run(
+    eso: DiscreteESO, a: float, f0: float, u: float, steps: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Exact ZOH of ÿ = −a·ẏ + b0·u + f0 under a constant input; returns the ESO estimates."""
+    M = np.zeros((4, 4))
+    M[0, 1], M[1, 1], M[1, 2], M[1, 3] = 1.0, -a, eso.b0, 1.0
+    Phi = scipy.linalg.expm(M * eso.Ts)
+    x = np.zeros(2)
+    est = np.empty((steps, eso.order + 1))
+    for k in range(steps):
+        y = x[0] if eso.order == 2 else x[1]
+        est[k] = eso.update(y, u if k else 0.0)
+        x = Phi[:2, :2] @ x + Phi[:2, 2] * u + Phi[:2, 3] * f0
+    return est, x
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_drag_in_the_model_removes_the_drag_from_f(order):
+    """Issue 10: an ESO without the drag estimates f − (c/m)·v; with it, f itself."""
+    Ts, a, b0, f0, u = 0.01, 0.4, 2.0, -0.3, 0.5
+    with_drag = DiscreteESO(order, b0, Ts, s_eso=-15.0, drag=a)
+    est, x = _drag_plant_run(with_drag, a, f0, u, 4000)
+    np.testing.assert_allclose(est[-1, -1], f0, atol=1e-6)
+    without = DiscreteESO(order, b0, Ts, s_eso=-15.0)
+    est, x = _drag_plant_run(without, a, f0, u, 4000)
+    v = x[1]
+    assert abs(v) > 1.0  # the plant is moving: the drag matters
+    np.testing.assert_allclose(est[-1, -1], f0 - a * v, atol=1e-3 * a * abs(v))
+
+
+def test_drag_gains_still_place_the_poles():
+    Ts, z = 0.01, math.exp(-15.0 * 0.01)
+    eso = DiscreteESO(2, 1.0, Ts, z_poles=z, drag=0.5)
+    assert not np.allclose(eso.gains, discrete_eso_gains_closed_form(z, Ts), rtol=1e-6)
+    np.testing.assert_allclose(np.poly(error_matrix(eso)), np.poly([z, z, z]), atol=1e-12)
+    with pytest.raises(ParameterError, match=r"^drag: "):
+        DiscreteESO(2, 1.0, Ts, z_poles=z, drag=-0.1)
