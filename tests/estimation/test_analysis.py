@@ -21,24 +21,39 @@ from quadmpc.estimation import (
 G = 9.81
 
 
+def _series(F: np.ndarray, Q: np.ndarray) -> np.ndarray:
+    """Σ_k F^k·Q·(F^k)ᵀ, summed until the terms vanish."""
+    total, term = np.zeros_like(Q), Q.copy()
+    while np.max(np.abs(term)) > 1e-30 * np.max(np.abs(total + term)):
+        total += term
+        term = F @ term @ F.T
+    return total
+
+
 @pytest.mark.parametrize("form", ["current", "prediction"])
 def test_noise_covariance_equals_the_series(form):
-    """Σ = Σ_k F^k·L·R·Lᵀ·(F^k)ᵀ, summed directly."""
+    """Σ = Σ_k F^k·L·R·Lᵀ·(F^k)ᵀ, summed directly, for a correlated R."""
     kf = DisturbanceKalmanFilter.for_channel(
         0.01, G, position_std=0.01, velocity_std=0.02, disturbance_rate_std=0.7, form=form
     )
     R = np.array([[1e-4, 2e-5], [2e-5, 4e-4]])
     F, L = kf.error_matrix, kf.gain
-    term = L @ R @ L.T
-    ref = np.zeros_like(term)
-    while np.max(np.abs(term)) > 1e-30:
-        ref += term
-        term = F @ term @ F.T
-    np.testing.assert_allclose(estimate_noise_covariance(kf, R), ref, rtol=1e-9, atol=1e-30)
+    np.testing.assert_allclose(estimate_noise_covariance(kf, R), _series(F, L @ R @ L.T), rtol=1e-9)
     np.testing.assert_allclose(
         estimate_noise_std(kf, [0.01, 0.02]) ** 2,
         np.diag(estimate_noise_covariance(kf, np.diag([1e-4, 4e-4]))),
         rtol=1e-12,
+    )
+
+
+@pytest.mark.filterwarnings("error")  # no ill-conditioning warning from the solver either
+@pytest.mark.parametrize("omega", [0.5, 15.0, 300.0])
+def test_noise_covariance_of_slow_and_nearly_deadbeat_esos(omega):
+    """Triple poles from z = 0.995 to z = 0.05 (state scales 1 to 1/Ts²) stay accurate."""
+    eso = DiscreteESO(2, G, 0.01, s_eso=-omega)
+    F, L = eso.error_matrix, eso.gain
+    np.testing.assert_allclose(
+        estimate_noise_covariance(eso, 1e-4), _series(F, 1e-4 * L @ L.T), rtol=1e-9
     )
 
 

@@ -61,8 +61,9 @@ def estimate_noise_covariance(observer: DiscreteLuenberger, R: object) -> np.nda
     """Steady-state covariance of the estimate error caused by white measurement noise.
 
     Solves ``Σ = F·Σ·Fᵀ + L·R·Lᵀ`` (module docstring) with
-    :func:`scipy.linalg.solve_discrete_lyapunov`. Σ is the covariance of x̂ about its
-    noise-free value: the disturbance itself and any process noise add nothing to it.
+    :func:`scipy.linalg.solve_discrete_lyapunov`, after diagonal balancing of F. Σ is the
+    covariance of x̂ about its noise-free value: the disturbance itself and any process
+    noise add nothing to it.
 
     Parameters
     ----------
@@ -87,7 +88,12 @@ def estimate_noise_covariance(observer: DiscreteLuenberger, R: object) -> np.nda
     if not np.allclose(R, R.T, rtol=0.0, atol=1e-12 * max(1.0, float(np.max(np.abs(R))))):
         raise ParameterError("R: a covariance must be symmetric")
     Q = L @ R @ L.T
-    Sigma = scipy.linalg.solve_discrete_lyapunov(F, 0.5 * (Q + Q.T))
+    # Solve in a diagonally balanced basis F_b = T⁻¹·F·T: the states of an ESO differ in
+    # scale by up to 1/Ts², which makes the Kronecker system of the direct solver
+    # needlessly ill-conditioned.
+    F_b, (scale, _) = scipy.linalg.matrix_balance(F, permute=False, separate=True)
+    outer = np.outer(scale, scale)
+    Sigma = scipy.linalg.solve_discrete_lyapunov(F_b, 0.5 * (Q + Q.T) / outer) * outer
     return 0.5 * (Sigma + Sigma.T)
 
 
