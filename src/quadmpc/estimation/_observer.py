@@ -1,9 +1,10 @@
-"""Shared machinery of the discrete observers: gain placement and the update equations.
+"""Shared machinery of the discrete observers: model checks, gain placement, the update.
 
-Both the Luenberger disturbance observer (thesis 3.28) and the discrete extended state
-observer (4.24, 4.26–4.27) are Luenberger observers of an augmented linear model
-``x(k+1) = A·x(k) + B·u(k)``, ``y(k) = C·x(k)``; they differ only in how that model is
-built. This module holds what they share.
+The Luenberger disturbance observer (thesis 3.28), the discrete extended state observer
+(4.24, 4.26–4.27) and the steady-state Kalman filter are all observers of an augmented
+linear model ``x(k+1) = A·x(k) + B·u(k)``, ``y(k) = C·x(k)`` with the same update
+equations; they differ only in how that model is built and how the gain is chosen. This
+module holds what they share.
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ _FORMS = ("current", "prediction")
 
 # Relative singular-value threshold below which a rank test declares a direction lost.
 RANK_RTOL = 1e-9
+# Relative tolerance of the symmetry and semi-definiteness checks of covariance matrices.
+_COV_RTOL = 1e-10
 
 
 def vector(value: object, name: str, size: int) -> np.ndarray:
@@ -40,6 +43,31 @@ def input_gain(value: float, name: str) -> float:
     if not math.isfinite(gain) or gain == 0.0:
         raise ParameterError(f"{name}: the input gain must be finite and non-zero, got {value!r}")
     return gain
+
+
+def covariance_matrix(value: object, name: str, size: int, *, definite: bool) -> np.ndarray:
+    """``value`` as a symmetric positive (semi-)definite ``size × size`` matrix, else raise."""
+    M = as_array(np.atleast_2d(as_array(value, name)), name, (size, size))
+    scale = max(1.0, float(np.max(np.abs(M))))
+    if np.max(np.abs(M - M.T)) > _COV_RTOL * scale:
+        raise ParameterError(f"{name}: a covariance must be symmetric")
+    M = 0.5 * (M + M.T)
+    lowest = float(np.min(np.linalg.eigvalsh(M)))
+    if definite and lowest <= 0.0:
+        raise ParameterError(f"{name}: must be positive definite, smallest eigenvalue {lowest:.3g}")
+    if lowest < -_COV_RTOL * scale:
+        raise ParameterError(
+            f"{name}: must be positive semi-definite, smallest eigenvalue {lowest:.3g}"
+        )
+    return M
+
+
+def square_matrix(value: object, name: str) -> np.ndarray:
+    """Return ``value`` as a finite square float matrix, else raise ShapeError/NonFiniteError."""
+    M = as_array(value, name, (None, None))
+    if M.shape[0] != M.shape[1]:
+        raise ShapeError(f"{name}: expected a square matrix, got {M.shape}")
+    return M
 
 
 def check_form(form: str) -> Form:
@@ -334,10 +362,8 @@ def augmented_model(
     ObservabilityError
         If the augmented pair is unobservable (:func:`check_augmented_observable`).
     """
-    A = as_array(A, "A", (None, None))
+    A = square_matrix(A, "A")
     n = A.shape[0]
-    if A.shape != (n, n):
-        raise ShapeError(f"A: expected a square matrix, got {A.shape}")
     B = as_array(B, "B", (n, None))
     C = as_array(C, "C", (None, n))
     E = np.eye(n) if E is None else as_array(E, "E", (n, None))

@@ -35,7 +35,7 @@ import scipy.optimize
 
 from quadmpc._validate import as_array, positive
 from quadmpc.errors import ParameterError
-from quadmpc.estimation._observer import DiscreteLuenberger, vector
+from quadmpc.estimation._observer import DiscreteLuenberger, covariance_matrix, vector
 
 # Log-spaced frequencies per decade scanned for the first −3 dB crossing.
 _SCAN_PER_DECADE = 200
@@ -79,14 +79,13 @@ def estimate_noise_covariance(observer: DiscreteLuenberger, R: object) -> np.nda
     Raises
     ------
     ParameterError
-        If the error matrix is not stable (no steady state) or R is not symmetric.
+        If the error matrix is not stable (no steady state) or R is not a covariance
+        (symmetric positive semi-definite).
     """
     F = _stable_error_matrix(observer)
     L = observer.gain
     p = L.shape[1]
-    R = as_array(np.atleast_2d(as_array(R, "R")), "R", (p, p))
-    if not np.allclose(R, R.T, rtol=0.0, atol=1e-12 * max(1.0, float(np.max(np.abs(R))))):
-        raise ParameterError("R: a covariance must be symmetric")
+    R = covariance_matrix(R, "R", p, definite=False)
     Q = L @ R @ L.T
     # Solve in a diagonally balanced basis F_b = T⁻¹·F·T: the states of an ESO differ in
     # scale by up to 1/Ts², which makes the Kronecker system of the direct solver

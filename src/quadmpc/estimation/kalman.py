@@ -35,44 +35,20 @@ import numpy as np
 import scipy.linalg
 
 from quadmpc._validate import as_array, positive
-from quadmpc.errors import ParameterError, ShapeError
+from quadmpc.errors import ParameterError
 from quadmpc.estimation._observer import (
     AugmentedObserver,
     Form,
     augmented_model,
     check_form,
+    covariance_matrix,
     input_gain,
+    square_matrix,
 )
 from quadmpc.model.linearize import zoh
 
-# Relative tolerance of the symmetry and semi-definiteness checks of W and R.
-_COV_RTOL = 1e-10
 # A steady-state filter whose error spectral radius is closer to 1 is treated as unstable.
 _STABLE_MARGIN = 1e-9
-
-
-def _covariance(value: object, name: str, size: int, *, definite: bool) -> np.ndarray:
-    """``value`` as a symmetric positive (semi-)definite ``size × size`` matrix, else raise."""
-    M = as_array(np.atleast_2d(as_array(value, name)), name, (size, size))
-    scale = max(1.0, float(np.max(np.abs(M))))
-    if np.max(np.abs(M - M.T)) > _COV_RTOL * scale:
-        raise ParameterError(f"{name}: a covariance must be symmetric")
-    M = 0.5 * (M + M.T)
-    lowest = float(np.min(np.linalg.eigvalsh(M)))
-    if definite and lowest <= 0.0:
-        raise ParameterError(f"{name}: must be positive definite, smallest eigenvalue {lowest:.3g}")
-    if lowest < -_COV_RTOL * scale:
-        raise ParameterError(
-            f"{name}: must be positive semi-definite, smallest eigenvalue {lowest:.3g}"
-        )
-    return M
-
-
-def _square(value: object, name: str) -> np.ndarray:
-    M = as_array(value, name, (None, None))
-    if M.shape[0] != M.shape[1]:
-        raise ShapeError(f"{name}: expected a square matrix, got {M.shape}")
-    return M
 
 
 def van_loan(F: object, Q_c: object, Ts: float) -> tuple[np.ndarray, np.ndarray]:
@@ -96,9 +72,9 @@ def van_loan(F: object, Q_c: object, Ts: float) -> tuple[np.ndarray, np.ndarray]
     -------
     Phi, Q_d : numpy.ndarray, shape (n, n)
     """
-    F = _square(F, "F")
+    F = square_matrix(F, "F")
     n = F.shape[0]
-    Q_c = _covariance(Q_c, "Q_c", n, definite=False)
+    Q_c = covariance_matrix(Q_c, "Q_c", n, definite=False)
     Ts = positive(Ts, "Ts")
     M = np.block([[-F, Q_c], [np.zeros((n, n)), F.T]]) * Ts
     expM = scipy.linalg.expm(M)
@@ -164,8 +140,8 @@ class DisturbanceKalmanFilter(AugmentedObserver):
         form = check_form(form)
         A_a, B_a, C_a, n = augmented_model(A, B, C, E)
         na, p = A_a.shape[0], C_a.shape[0]
-        W = _covariance(W, "W", na, definite=False)
-        R = _covariance(R, "R", p, definite=True)
+        W = covariance_matrix(W, "W", na, definite=False)
+        R = covariance_matrix(R, "R", p, definite=True)
         unstable = (
             "W: the Riccati equation has no stabilizing solution{}; every disturbance and "
             "every undamped state mode must be driven by process noise"
@@ -227,15 +203,15 @@ class DisturbanceKalmanFilter(AugmentedObserver):
         form, x0
             As for the constructor.
         """
-        A = _square(A, "A")
+        A = square_matrix(A, "A")
         n = A.shape[0]
         B = as_array(B, "B", (n, None))
         E = np.eye(n) if E is None else as_array(E, "E", (n, None))
         nd = E.shape[1]
-        Q_x = _covariance(
+        Q_x = covariance_matrix(
             np.zeros((n, n)) if state_psd is None else state_psd, "state_psd", n, definite=False
         )
-        Q_d = _covariance(disturbance_psd, "disturbance_psd", nd, definite=False)
+        Q_d = covariance_matrix(disturbance_psd, "disturbance_psd", nd, definite=False)
         F = np.block([[A, E], [np.zeros((nd, n + nd))]])
         Phi, W = van_loan(F, scipy.linalg.block_diag(Q_x, Q_d), Ts)
         _, B_a = zoh(F, np.vstack([B, np.zeros((nd, B.shape[1]))]), Ts)
