@@ -55,7 +55,7 @@ def test_van_loan_transition_and_covariance():
 
 
 def test_predictor_is_the_time_update_of_the_filter():
-    """x̂(k+1|k) = A_a·x̂(k|k) + B_a·u(k) (Simon 2006, eq. 5.19 ff.): the two forms agree."""
+    """x̂(k+1|k) = A_a·x̂(k|k) + B_a·u(k), the filter's time update: the two forms agree."""
     rng = np.random.default_rng(4)
     kw = {"position_std": 0.01, "velocity_std": 0.02, "disturbance_rate_std": 0.5, "drag": 0.2}
     cur = DisturbanceKalmanFilter.for_channel(0.01, G, form="current", **kw)
@@ -99,14 +99,14 @@ def test_posterior_covariance_is_the_error_covariance_under_the_model_noise():
 
 
 def test_kalman_filter_passes_less_noise_than_the_thesis_eso_at_equal_bandwidth():
-    """Noisy double integrator (x channel of the thesis vehicle, b = g, Ts = 0.01 s).
+    """Noisy double integrator (an x channel, b = 9.81 m/s² per rad of tilt, Ts = 0.01 s).
 
     The thesis ESO (k_ESO = 5, T_r = 2 s → s_ESO = −15 rad/s) fed 1 cm position noise has a
     disturbance-tracking bandwidth (−3 dB of d̂/d) of 7.65 rad/s. The Kalman filter fed the
-    same position plus 0.02 m/s velocity noise is tuned (σ_f ≈ 0.113 m/s²/√s) to the same
-    bandwidth. Measured over 60 000 samples: std of f̂ − f is 0.375 m/s² for the ESO and
-    0.024 m/s² for the filter (predicted 0.376 and 0.0243), about 15× less. (A velocity
-    ESO at that bandwidth, ω_o = 11.9 rad/s, passes 0.041 m/s².)
+    same position plus 0.02 m/s velocity noise is tuned (σ_f = 0.113 m/s²/√s) to the same
+    bandwidth. Measured over 60 000 samples: std of f̂ − f is 0.376 m/s² for the ESO and
+    0.0243 m/s² for the filter (Lyapunov predictions 0.376 and 0.0243), 15× less. (A
+    velocity ESO at that bandwidth, ω_o = 11.9 rad/s, passes 0.041 m/s².)
     """
     Ts, f0 = 0.01, 0.4
     eso = DiscreteESO(2, G, Ts, s_eso=-15.0)

@@ -8,7 +8,7 @@ estimation error obeys, in both forms (the prediction form one sample later)::
     e(k) = F·e(k−1) − L·v(k)
 
 so its steady-state covariance solves the discrete Lyapunov equation ``Σ = F·Σ·Fᵀ + L·R·Lᵀ``
-(covariance propagation: Simon 2006, *Optimal State Estimation*, Sec. 4.1; Anderson & Moore
+(covariance propagation: Simon 2006, *Optimal State Estimation*, Ch. 4; Anderson & Moore
 1979, Ch. 4): :func:`estimate_noise_covariance`. The same recursion driven by the
 disturbance increments ``Δd(k) = d(k) − d(k−1)`` instead of v gives how the disturbance
 estimate follows the true disturbance: :func:`disturbance_bandwidth`.
