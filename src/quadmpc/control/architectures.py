@@ -110,6 +110,7 @@ class QuadController(ABC):
         x = np.asarray(x, dtype=float)
         self.rotors.advance(t)
         self.estimator.update(t, x, self.rotors.U)
+        x = self.estimator.state(x)
         for name in self.outer_names:
             loop = self.loops[name]
             if loop.schedule.due(t):

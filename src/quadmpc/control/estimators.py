@@ -4,10 +4,12 @@ Each estimator turns measurements into the additive disturbance ``d`` of every M
 loop's prediction model ``x⁺ = A x + B u + d`` (3.25, 4.38). Three kinds:
 
 * :class:`NoEstimator` — ``d = cd``, the model's known affine term only (gravity).
-* :class:`ESOEstimator` — one discrete second-order ESO per channel (4.35–4.37) at its own
-  rate (0.01 s in the thesis). A channel's total disturbance f̂ is an acceleration; the
-  part the loop model already contains (gravity for z) is subtracted, and the rest enters
-  each loop as ``d = cd + Ed·â`` (ZOH of a held acceleration).
+* :class:`ChannelEstimator` — one observer per channel at its own rate (0.01 s in the
+  thesis): the thesis' discrete ESO (4.35–4.37), a velocity-fed ESO, or a Kalman filter. A
+  channel's total disturbance f̂ is an acceleration; the part the loop model already
+  contains (gravity for z, drag) is not in it, and it enters each loop as
+  ``d = cd + Ed·â`` (ZOH of a held acceleration). Its filtered state may also start the
+  loops' predictions (``use_state``).
 * :class:`LuenbergerEstimator` — a Luenberger observer on each loop's model augmented
   with a constant state disturbance (3.26–3.30) in the directions of the chosen channels
   (all of a SISO loop's states; a channel's position and velocity in the cascade loops),
@@ -22,17 +24,17 @@ and counts in ``skipped`` the updates it skipped because a measurement was not f
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
-import scipy.linalg
 
 from quadmpc.control.loops import MPCLoop, Schedule
-from quadmpc.control.settings import EstimatorSettings
+from quadmpc.control.settings import EstimatorSettings, KalmanSettings
 from quadmpc.estimation import (
-    DiscreteESO,
-    DiscreteLuenberger,
+    ChannelModel,
+    DisturbanceKalmanFilter,
     DisturbanceObserver,
-    settling_time_pole,
+    ObserverBank,
 )
 from quadmpc.model import DISTURBANCE_NAMES, STATE_NAMES, Quadrotor, subsystem
 
@@ -82,47 +84,89 @@ class NoEstimator:
         """The loop model's known affine term."""
         return loop.model.cd
 
+    def state(self, x: np.ndarray) -> np.ndarray:
+        """The measured state (no estimate of it)."""
+        return x
 
-class ESOEstimator:
-    """A bank of discrete ESOs, one per channel (thesis 4.35–4.39).
 
-    The channels' second-order ESOs (:class:`~quadmpc.estimation.DiscreteESO`, gains
-    from 4.34, b0 from the channel's linear model: 1/m, 1/Ix, 1/Iy, 1/Iz, ±g) run as one
-    block-diagonal observer, so a tick costs one small update whatever the channel count.
+class ChannelEstimator:
+    """A bank of per-channel observers: the thesis' ESOs (4.35–4.39) or Kalman filters.
+
+    Each estimated channel is the double integrator of its SISO model,
+    ``ÿ = −(c/m)·ẏ + b·u + f`` with the drag the MPC models carry and ``b`` from the
+    channel's linear model (1/m, 1/Ix, 1/Iy, 1/Iz, ±g), so f̂ counts neither the drag nor
+    the gravity the loop models already have. Per kind:
+
+    * ``eso`` fed the position (angle): the thesis' second-order discrete ESO, gains from
+      (4.34) at the channel's bandwidth (:meth:`ESOSettings.channel_bandwidth`);
+    * ``eso`` fed the velocity (rate): the first-order ESO on the measured rate;
+    * ``kalman``: a steady-state Kalman filter fusing position and velocity (angle and rate)
+      with the sensors' noise (:class:`~quadmpc.estimation.DisturbanceKalmanFilter`).
+
+    The observers run as one block-diagonal bank at their own rate, fed the input the
+    rotors deliver (:class:`~quadmpc.control.actuators.RotorModel`), so a tick costs one
+    small update whatever the channel count.
     """
 
     def __init__(self, quad: Quadrotor, cfg: EstimatorSettings, *, strict: bool = True) -> None:
-        e = cfg.eso
-        s_eso = e.k_eso * settling_time_pole(e.T_r)
         self.channels = cfg.channels
-        self.schedule = Schedule(e.Ts, "the ESO bank", strict=strict)
-        self.periods = (e.Ts,)
-        self._meas = [STATE_NAMES.index(_CHANNELS[c][0]) for c in self.channels]
-        self._rate = [STATE_NAMES.index(_CHANNELS[c][1]) for c in self.channels]
-        self._acc = [DISTURBANCE_NAMES.index(_CHANNELS[c][2]) for c in self.channels]
-        blocks: list[tuple[np.ndarray, ...]] = []
+        own = cfg.eso if cfg.kind == "eso" else cfg.kalman
+        Ts, form = own.Ts, own.form
+        self.schedule = Schedule(Ts, f"the {cfg.kind} estimator", strict=strict)
+        self.periods = (Ts,)
+        members = []
+        meas: list[int] = []
+        states: list[int] = []
         known = []
         for c in self.channels:
-            model = subsystem(quad, c, e.Ts)  # the channel's own double integrator
+            position, rate, _, _ = _CHANNELS[c]
+            model = subsystem(quad, c, Ts)  # the channel's own double integrator
+            b, drag = model.B[1, 0], -model.A[1, 1]
             known.append(model.c[1])  # acceleration the loop model already has
-            eso = DiscreteESO(2, model.B[1, 0], e.Ts, s_eso=s_eso, form=e.form)
-            blocks.append((*eso.matrices, eso.gains[:, None]))
-        A, B, C, L = (scipy.linalg.block_diag(*parts) for parts in zip(*blocks, strict=True))
-        self._bank = DiscreteLuenberger(A, B, C, L, e.form, None)
+            if cfg.kind == "eso":
+                fed = [position] if cfg.eso.measure == "position" else [rate]
+                channel = ChannelModel(b, cfg.eso.channel_bandwidth(c), drag, cfg.eso.measure)
+                members.append(channel.observer(Ts, form))
+                estimated = [position, rate] if cfg.eso.measure == "position" else [rate]
+            else:
+                fed = estimated = [position, rate]
+                members.append(self._kalman(cfg.kalman, c, b, drag, quad))
+            meas += [STATE_NAMES.index(s) for s in fed]
+            states += [STATE_NAMES.index(s) for s in estimated]
+        self._bank = ObserverBank(members)
+        self._meas = np.array(meas)
+        self._states = np.array(states)  # plant-state index of each state estimate
+        self._state_index = self._bank.state_index
+        self._f_index = self._bank.disturbance_index
+        self._acc = [DISTURBANCE_NAMES.index(_CHANNELS[c][2]) for c in self.channels]
         self._known = np.array(known)
-        self._f_index = 3 * np.arange(len(self.channels)) + 2
+        self._use_state = cfg.use_state
         self.accel = np.full(6, np.nan)
         self._accel0 = np.zeros(6)
         self.skipped = 0
+
+    @staticmethod
+    def _kalman(k: KalmanSettings, channel: str, b: float, drag: float, quad: Quadrotor) -> Any:
+        angular = channel in ("phi", "theta", "psi")
+        p = quad.params
+        default = 0.3 * (p.kf * p.arm_length / p.Ix if angular else 1.0)
+        return DisturbanceKalmanFilter.for_channel(
+            k.Ts,
+            b,
+            drag=drag,
+            position_std=k.angle_std if angular else k.position_std,
+            velocity_std=k.rate_std if angular else k.velocity_std,
+            disturbance_rate_std=k.disturbance_rate.get(channel, default),
+            form=k.form,
+        )
 
     def reset(self, t0: float, x: np.ndarray, U: np.ndarray) -> None:
         """Start every observer at the state ``x`` (value and rate of each channel) with the
         acceleration its model already knows (gravity for z) as total disturbance."""
         self.schedule.reset(t0)
-        x_hat = np.zeros(3 * len(self.channels))
-        x_hat[0::3] = x[self._meas]
-        x_hat[1::3] = x[self._rate]
-        x_hat[2::3] = self._known
+        x_hat = np.zeros(self._bank.estimate.size)
+        x_hat[self._state_index] = x[self._states]
+        x_hat[self._f_index] = self._known
         self._bank.reset(x_hat)
         self.accel = np.full(6, np.nan)
         self.accel[self._acc] = 0.0
@@ -130,7 +174,7 @@ class ESOEstimator:
         self.skipped = 0
 
     def update(self, t: float, x: np.ndarray, U: np.ndarray) -> None:
-        """Run the ESOs if their tick is due, with the input applied since the last tick."""
+        """Run the observers if their tick is due, with the input applied since the last."""
         if not self.schedule.due(t):
             return
         y = x[self._meas]
@@ -141,6 +185,15 @@ class ESOEstimator:
         est = self._bank.update_unchecked(y, u)
         self.accel[self._acc] = est[self._f_index] - self._known
         self._accel0[self._acc] = self.accel[self._acc]
+
+    def state(self, x: np.ndarray) -> np.ndarray:
+        """``x`` with the estimated channels' states replaced by their estimates
+        (``use_state``), or ``x`` itself."""
+        if not self._use_state:
+            return x
+        out = x.copy()
+        out[self._states] = self._bank.estimate[self._state_index]
+        return out
 
     def loop_disturbance(self, loop: MPCLoop, x: np.ndarray, u_prev: np.ndarray) -> np.ndarray:
         """``cd + Ed·â`` with the latest acceleration estimates (zero where not estimated)."""
@@ -198,6 +251,10 @@ class LuenbergerEstimator:
     def update(self, t: float, x: np.ndarray, U: np.ndarray) -> None:
         """Observers run inside their loop's tick (:meth:`loop_disturbance`)."""
 
+    def state(self, x: np.ndarray) -> np.ndarray:
+        """The measured state (the loop observers' state estimates are not fed back)."""
+        return x
+
     def loop_disturbance(self, loop: MPCLoop, x: np.ndarray, u_prev: np.ndarray) -> np.ndarray:
         """Update the loop's observer with its measurement and previous input; ``cd + E·d̂``."""
         lo = self._obs.get(loop.name)
@@ -224,10 +281,10 @@ def _loop_channels(loop_name: str) -> tuple[str, ...]:
 
 def make_estimator(
     quad: Quadrotor, cfg: EstimatorSettings, loops: dict[str, MPCLoop], *, strict: bool = True
-) -> NoEstimator | ESOEstimator | LuenbergerEstimator:
+) -> NoEstimator | ChannelEstimator | LuenbergerEstimator:
     """The estimator ``cfg`` describes, wired to the controller's ``loops``."""
-    if cfg.kind == "eso":
-        return ESOEstimator(quad, cfg, strict=strict)
+    if cfg.kind in ("eso", "kalman"):
+        return ChannelEstimator(quad, cfg, strict=strict)
     if cfg.kind == "luenberger":
         return LuenbergerEstimator(cfg, loops)
     return NoEstimator()

@@ -23,7 +23,7 @@ from typing import Any, Literal
 from quadmpc.errors import ParameterError
 
 Architecture = Literal["siso", "cascade"]
-EstimatorKind = Literal["none", "luenberger", "eso"]
+EstimatorKind = Literal["none", "luenberger", "eso", "kalman"]
 Channel = Literal["x", "y", "z", "phi", "theta", "psi"]
 CHANNELS: tuple[Channel, ...] = ("x", "y", "z", "phi", "theta", "psi")
 THESIS_CHANNELS: tuple[Channel, ...] = ("z", "phi", "theta", "psi")
@@ -46,6 +46,18 @@ def _number(value: object, name: str, *, low: float = 0.0, strict: bool = True) 
         need = f"> {low:g}" if strict else f">= {low:g}"
         raise ParameterError(f"{name}: must be finite and {need}, got {value!r}")
     return v
+
+
+def _channel_map(value: object, name: str) -> Mapping[str, float]:
+    """A mapping of channel name to a positive number."""
+    if not isinstance(value, Mapping):
+        raise ParameterError(f"{name}: expected a mapping of channel to a number")
+    unknown = [k for k in value if k not in CHANNELS]
+    if unknown:
+        raise ParameterError(
+            f"{name}: unknown channel(s) {unknown}; allowed: {', '.join(CHANNELS)}"
+        )
+    return MappingProxyType({str(k): _number(v, f"{name}.{k}") for k, v in value.items()})
 
 
 def _weights(value: object, name: str, *, positive: bool) -> float | tuple[float, ...]:
@@ -163,18 +175,37 @@ class ESOSettings:
         Observer pole factor ``s_ESO = k_eso·s_CL`` (4.23); 5 in the thesis.
     form : {"current", "prediction"}
         Current (4.26–4.27, the thesis') or prediction (4.24) form.
+    measure : {"position", "velocity"}
+        What each channel's ESO is fed: its position or angle (the thesis' second-order
+        ESO, which differentiates it twice) or its measured velocity or rate (a first-order
+        ESO: far less noise for the same bandwidth).
+    bandwidth : mapping of channel to rad/s
+        Per-channel observer bandwidths ω_o (all poles at ``−ω_o``); channels left out use
+        the thesis' ``6·k_eso/T_r``.
     """
 
     Ts: float = 0.01
     T_r: float = 2.0
     k_eso: float = 5.0
     form: Literal["current", "prediction"] = "current"
+    measure: Literal["position", "velocity"] = "position"
+    bandwidth: Mapping[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         for name in ("Ts", "T_r", "k_eso"):
             object.__setattr__(self, name, _number(getattr(self, name), name))
         if self.form not in ("current", "prediction"):
             raise ParameterError(f"form: expected 'current' or 'prediction', got {self.form!r}")
+        if self.measure not in ("position", "velocity"):
+            raise ParameterError(
+                f"measure: expected 'position' or 'velocity', got {self.measure!r}"
+            )
+        object.__setattr__(self, "bandwidth", _channel_map(self.bandwidth, "bandwidth"))
+
+    def channel_bandwidth(self, channel: str) -> float:
+        """The observer bandwidth ω_o of a channel (rad/s): its own, or the thesis'
+        ``6·k_eso/T_r`` (every pole at ``s_ESO = k_eso·s_CL``, 4.22–4.23)."""
+        return self.bandwidth.get(channel, -self.k_eso * (-6.0 / self.T_r))
 
 
 @dataclass(frozen=True)
@@ -197,27 +228,76 @@ class LuenbergerSettings:
 
 
 @dataclass(frozen=True)
+class KalmanSettings:
+    """Steady-state Kalman filters on each channel's disturbance-augmented model (3.27).
+
+    Each channel ``ÿ = −(c/m)·ẏ + b·u + f`` (its MPC model's drag included) with the
+    disturbance ``f`` a random walk is observed from its measured position and velocity
+    (angle and rate for the attitude channels); the gain solves the discrete Riccati
+    equation once (:class:`~quadmpc.estimation.DisturbanceKalmanFilter`).
+
+    Attributes
+    ----------
+    Ts : float
+        Filter sample time (s).
+    form : {"current", "prediction"}
+    position_std, velocity_std, angle_std, rate_std : float
+        Standard deviation of one measurement sample at the filter's rate (m, m/s, rad,
+        rad/s): the sensors' noise.
+    disturbance_rate : mapping of channel to float
+        Drift σ_f of each channel's disturbance, in its acceleration units per √s; the
+        tuning knob (larger tracks faster and passes more noise). Channels left out use
+        0.3 m/s²/√s (translational) and 0.3·(kf·l/Ix) rad/s²/√s scaled to the vehicle
+        (rotational).
+    """
+
+    Ts: float = 0.01
+    form: Literal["current", "prediction"] = "current"
+    position_std: float = 0.01
+    velocity_std: float = 0.02
+    angle_std: float = math.radians(0.2)
+    rate_std: float = math.radians(0.5)
+    disturbance_rate: Mapping[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name in ("Ts", "position_std", "velocity_std", "angle_std", "rate_std"):
+            object.__setattr__(self, name, _number(getattr(self, name), name))
+        if self.form not in ("current", "prediction"):
+            raise ParameterError(f"form: expected 'current' or 'prediction', got {self.form!r}")
+        object.__setattr__(
+            self, "disturbance_rate", _channel_map(self.disturbance_rate, "disturbance_rate")
+        )
+
+
+@dataclass(frozen=True)
 class EstimatorSettings:
     """Which disturbance estimator feeds the MPC prediction model (thesis 3.25, 4.38).
 
     Attributes
     ----------
-    kind : {"none", "luenberger", "eso"}
+    kind : {"none", "luenberger", "eso", "kalman"}
     channels : tuple of str
         Estimated channels among x, y, z, phi, theta, psi; the thesis estimates
         z, φ, θ, ψ (:data:`THESIS_CHANNELS`); add x, y for offset-free x/y.
-    eso, luenberger
+    eso, luenberger, kalman
         The settings of each kind.
+    use_state : bool
+        Start the MPC loops' predictions from the estimator's filtered state of each
+        estimated channel (ESO and Kalman kinds) instead of the raw measurement.
     """
 
     kind: EstimatorKind = "none"
     channels: tuple[Channel, ...] = THESIS_CHANNELS
     eso: ESOSettings = field(default_factory=ESOSettings)
     luenberger: LuenbergerSettings = field(default_factory=LuenbergerSettings)
+    kalman: KalmanSettings = field(default_factory=KalmanSettings)
+    use_state: bool = False
 
     def __post_init__(self) -> None:
-        if self.kind not in ("none", "luenberger", "eso"):
-            raise ParameterError(f"kind: expected 'none', 'luenberger' or 'eso', got {self.kind!r}")
+        if self.kind not in ("none", "luenberger", "eso", "kalman"):
+            raise ParameterError(
+                f"kind: expected 'none', 'luenberger', 'eso' or 'kalman', got {self.kind!r}"
+            )
         channels = tuple(self.channels)
         unknown = [c for c in channels if c not in CHANNELS]
         if unknown:
@@ -332,12 +412,6 @@ class ControllerSettings:
     def replace(self, **changes: Any) -> ControllerSettings:
         """A copy with some fields changed (validated again)."""
         return _replace(self, changes)
-
-    @property
-    def periods(self) -> list[float]:
-        """Sample times of the loops and of the estimator, if it runs on its own clock."""
-        own = [self.estimator.eso.Ts] if self.estimator.kind == "eso" else []
-        return [loop.Ts for loop in self.loops.values()] + own
 
 
 LOOP_NAMES: Mapping[str, tuple[str, ...]] = MappingProxyType(

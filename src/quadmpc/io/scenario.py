@@ -40,6 +40,7 @@ from quadmpc.control import (
     ControllerSettings,
     ESOSettings,
     EstimatorSettings,
+    KalmanSettings,
     LoopSettings,
     LuenbergerSettings,
     QuadController,
@@ -225,6 +226,23 @@ class ESOConfig(_Model):
     k_eso: PosFloat = 5.0
     """Observer pole factor: s_ESO = k_eso·s_CL (4.23)."""
     form: Literal["current", "prediction"] = "current"
+    measure: Literal["position", "velocity"] = "position"
+    """Feed each ESO its position/angle (the thesis) or its velocity/rate."""
+    bandwidth: dict[str, PosFloat] = Field(default_factory=dict)
+    """Per-channel observer bandwidths (rad/s); others use 6·k_eso/T_r."""
+
+
+class KalmanConfig(_Model):
+    """Steady-state Kalman filters per channel (:class:`~quadmpc.control.KalmanSettings`)."""
+
+    Ts: PosFloat = 0.01
+    form: Literal["current", "prediction"] = "current"
+    position_std: PosFloat = 0.01
+    velocity_std: PosFloat = 0.02
+    angle_std: Annotated[Quantity, Field(gt=0)] = math.radians(0.2)
+    rate_std: Annotated[Quantity, Field(gt=0)] = math.radians(0.5)
+    disturbance_rate: dict[str, PosFloat] = Field(default_factory=dict)
+    """Drift σ_f of each channel's disturbance (acceleration units per √s)."""
 
 
 class LuenbergerConfig(_Model):
@@ -237,7 +255,7 @@ class LuenbergerConfig(_Model):
 class EstimatorConfig(_Model):
     """Which disturbance estimator feeds the MPC prediction model (3.25, 4.38)."""
 
-    kind: Literal["none", "luenberger", "eso"] = "none"
+    kind: Literal["none", "luenberger", "eso", "kalman"] = "none"
     channels: tuple[Literal["x", "y", "z", "phi", "theta", "psi"], ...] = (
         "z",
         "phi",
@@ -247,6 +265,9 @@ class EstimatorConfig(_Model):
     """Channels estimated; the thesis estimates z, φ, θ, ψ; add x, y for offset-free x/y."""
     eso: ESOConfig = Field(default_factory=ESOConfig)
     luenberger: LuenbergerConfig = Field(default_factory=LuenbergerConfig)
+    kalman: KalmanConfig = Field(default_factory=KalmanConfig)
+    use_state: bool = False
+    """Start the MPC loops from the estimator's filtered state (eso, kalman)."""
 
     def settings(self) -> EstimatorSettings:
         """The :class:`~quadmpc.control.EstimatorSettings`."""
@@ -255,6 +276,8 @@ class EstimatorConfig(_Model):
             channels=self.channels,
             eso=ESOSettings(**self.eso.model_dump()),
             luenberger=LuenbergerSettings(**self.luenberger.model_dump()),
+            kalman=KalmanSettings(**self.kalman.model_dump()),
+            use_state=self.use_state,
         )
 
     @model_validator(mode="after")
@@ -281,6 +304,8 @@ class ControllerConfig(_Model):
     roll/pitch torque (:meth:`~quadmpc.model.Quadrotor.mix_prioritized`)."""
     log_limit: Annotated[int, Field(ge=0)] | None = None
     """Per-solve records kept per loop (None: all, 0: none, n: the latest n)."""
+    model_motor_lag: bool = True
+    """Model the vehicle's motor lag in the loops and estimators (no effect if it is 0)."""
 
     @model_validator(mode="before")
     @classmethod
@@ -324,6 +349,7 @@ class ControllerConfig(_Model):
             preview=self.preview,
             mixer=self.mixer,
             log_limit=self.log_limit,
+            model_motor_lag=self.model_motor_lag,
         )
 
 
