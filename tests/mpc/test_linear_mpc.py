@@ -369,4 +369,4 @@ def test_solution_plan_is_not_shared_with_the_controller(loops):
     mpc = LinearMPC(**loop.kwargs())
     sol = mpc.solve(loop.x0, loop.r)
     sol.u[:] = 1e6  # a caller scribbling on the record must not change the fallback plan
-    assert np.all(np.abs(mpc._plan) <= mpc.u_max)
+    assert np.all(np.abs(mpc.plan) <= mpc.u_max)

@@ -19,13 +19,17 @@ Two backends exist:
 * :class:`DaqpBackend` — DAQP, a dense dual active-set method; exact (to round-off) on the
   small dense QPs of the thesis loops and the fastest measured (see ``benchmarks/``).
   Soft rows use DAQP's native soft constraints, whose penalty per row is
-  ``w_soft * s + s**2 / (2 * rho_soft)``.
+  ``w_soft * s + s**2 / (2 * rho_soft)``. Its problem vectors live in one buffer
+  (:attr:`DaqpBackend.direct`) that the compiled MPC kernel fills before calling DAQP's C
+  API itself (see :class:`DirectDaqp`), with no Python between the kernel and the solver.
 * :class:`OsqpBackend` — OSQP (ADMM, sparse); for larger, sparse problems. The slacks are
   explicit variables.
 """
 
 from __future__ import annotations
 
+import ctypes
+import importlib.metadata
 from dataclasses import dataclass
 from enum import StrEnum
 from typing import ClassVar, Protocol
@@ -87,17 +91,78 @@ class QPResult:
 
 
 class QPBackend(Protocol):
-    """Interface every backend implements: set up once in ``__init__``, then ``solve``."""
+    """Interface every backend implements: set up once in ``__init__``, then ``solve``.
+
+    ``direct`` is the handle through which the compiled MPC kernel calls the solver itself, or
+    ``None`` (the kernel prepares the vectors and :meth:`solve` is called).
+    """
+
+    direct: DirectDaqp | None
 
     def solve(self, f: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> QPResult:
         """Solve with new linear term and bounds (simple bounds first, then rows)."""
         ...
 
 
+class _DAQPProblem(ctypes.Structure):
+    """``DAQPProblem`` of DAQP's ``types.h``."""
+
+    _fields_: ClassVar = [
+        ("n", ctypes.c_int),
+        ("m", ctypes.c_int),
+        ("ms", ctypes.c_int),
+        ("H", ctypes.c_void_p),
+        ("f", ctypes.c_void_p),
+        ("A", ctypes.c_void_p),
+        ("bupper", ctypes.c_void_p),
+        ("blower", ctypes.c_void_p),
+        ("sense", ctypes.c_void_p),
+        ("break_points", ctypes.c_void_p),
+        ("nh", ctypes.c_int),
+        ("problem_type", ctypes.c_int),
+    ]
+
+
+_DAQP_UPDATE_V_D = 4 | 8  # DAQP_UPDATE_v | DAQP_UPDATE_d, as Model.update(f=, bupper=, blower=)
+_DAQP_DIRECT_VERSIONS = ("0.11.",)  # DAQPResult layout checked against these versions' api.h
+
+
+@dataclass(frozen=True)
+class DirectDaqp:
+    """What the compiled MPC kernel needs to call DAQP's C API on a set-up workspace.
+
+    Attributes
+    ----------
+    vectors
+        ``[f; bupper; blower; x]``, ``(2 nz + 2 (nz + nr),)``: the memory DAQP's problem
+        points to (the kernel writes ``f`` and the bounds) and its solution is copied to.
+    handles
+        int64 ``[daqp_update_ldp, daqp_solve, workspace, problem, result, update mask]``.
+    result
+        The ``DAQPResult`` struct, as int32 (exit flag at index 8, iterations at 9).
+    optimal
+        The exit flags that mean optimal.
+    """
+
+    vectors: np.ndarray
+    handles: np.ndarray
+    result: np.ndarray
+    optimal: np.ndarray
+
+
 class DaqpBackend:
     """DAQP workspace (``daqp.Model``) set up once; each solve updates ``f`` and the bounds.
 
     DAQP keeps its working set between solves, which warm-starts the next one.
+
+    With ``direct=True`` (default) and a daqp release whose structures were checked (0.11),
+    :attr:`direct` exposes the set-up workspace to the compiled MPC kernel, which then calls
+    ``daqp_update_ldp`` and ``daqp_solve`` itself; that is the same sequence of C calls
+    ``Model.update(f=, bupper=, blower=)`` and ``Model.solve()`` make, without their argument
+    conversion, result dictionary and copies. The workspace address is read from the
+    ``daqp.Model`` object and used only after its problem struct was found at the expected
+    place, pointing to this backend's own arrays (eight exact matches); otherwise, or with
+    ``direct=False``, :attr:`direct` is ``None`` and :meth:`solve` goes through ``daqp.Model``.
     """
 
     _STATUS: ClassVar[dict[int, SolveStatus]] = {
@@ -107,37 +172,111 @@ class DaqpBackend:
         -4: SolveStatus.ITERATION_LIMIT,
     }
 
-    def __init__(self, qp: QPData, *, iter_limit: int = 1000, primal_tol: float = 1e-9) -> None:
+    def __init__(
+        self,
+        qp: QPData,
+        *,
+        iter_limit: int = 1000,
+        primal_tol: float = 1e-9,
+        direct: bool = True,
+    ) -> None:
         import daqp
 
         nz = qp.H.shape[0]
         nr = qp.A.shape[0]
-        sense = np.zeros(nz + nr, dtype=np.int32)
-        sense[nz:][qp.soft] = 8
+        nc = nz + nr
+        self._H = np.ascontiguousarray(qp.H, dtype=float)
+        self._A = np.ascontiguousarray(qp.A, dtype=float).reshape(nr, nz)
+        self._sense = np.zeros(nc, dtype=np.intc)
+        self._sense[nz:][qp.soft] = 8
+        self._vectors = np.zeros(2 * nz + 2 * nc)
+        f, bupper, blower, _ = self._split(self._vectors, nz, nc)
+        bupper[:], blower[:] = _BIG, -_BIG
         self._model = daqp.Model()
         self._model.settings = {"iter_limit": int(iter_limit), "primal_tol": float(primal_tol)}
-        flag, _ = self._model.setup(
-            np.ascontiguousarray(qp.H),
-            np.zeros(nz),
-            np.ascontiguousarray(qp.A),
-            np.full(nz + nr, _BIG),
-            np.full(nz + nr, -_BIG),
-            sense,
-        )
+        flag, _ = self._model.setup(self._H, f, self._A, bupper, blower, self._sense)
         if flag < 0:
             raise ParameterError(f"DAQP setup failed (exit flag {flag}); is H positive definite?")
         if qp.soft.any():
-            n_all = nz + nr
-            rho = np.full(n_all, 1.0 / (2.0 * qp.soft_quadratic))
-            w = np.full(n_all, qp.soft_linear)
+            rho = np.full(nc, 1.0 / (2.0 * qp.soft_quadratic))
+            w = np.full(nc, qp.soft_linear)
             self._model.soft_weights(rho_l=rho, rho_u=rho, w_l=w, w_u=w)
+        self.direct = self._direct_handles(daqp, nz, nc) if direct else None
+
+    @staticmethod
+    def _split(vectors: np.ndarray, nz: int, nc: int) -> tuple[np.ndarray, ...]:
+        """Views ``f``, ``bupper``, ``blower``, ``x`` of the problem buffer."""
+        return (
+            vectors[:nz],
+            vectors[nz : nz + nc],
+            vectors[nz + nc : nz + 2 * nc],
+            vectors[nz + 2 * nc :],
+        )
+
+    def _direct_handles(self, daqp: object, nz: int, nc: int) -> DirectDaqp | None:
+        """The workspace and C entry points of this model, or ``None`` if not verifiable."""
+        try:
+            version = importlib.metadata.version("daqp")
+        except importlib.metadata.PackageNotFoundError:
+            return None
+        if not version.startswith(_DAQP_DIRECT_VERSIONS) or ctypes.sizeof(ctypes.c_void_p) != 8:
+            return None
+        # daqp.Model (Cython): PyObject_HEAD, DAQPWorkspace* _work, DAQPProblem _qp, ...
+        base = id(self._model)
+        head = ctypes.sizeof(ctypes.c_ssize_t) + ctypes.sizeof(ctypes.c_void_p)
+        address = base + head + ctypes.sizeof(ctypes.c_void_p)
+        problem = _DAQPProblem.from_address(address)
+        f, bupper, blower, x = self._split(self._vectors, nz, nc)
+        expected = (nz, nc, nz, self._H, f, self._A, bupper, blower)
+        found = (problem.n, problem.m, problem.ms, problem.H, problem.f, problem.A)
+        found += (problem.bupper, problem.blower)
+        if any(
+            got != (want if isinstance(want, int) else want.ctypes.data)
+            for got, want in zip(found, expected, strict=True)
+        ):
+            return None
+        work = ctypes.c_void_p.from_address(base + head).value
+        # DAQPWorkspace begins with DAQPProblem* qp; int n, m, ms
+        if not work or ctypes.c_void_p.from_address(work).value != address:
+            return None
+        dims = (ctypes.c_int * 3).from_address(work + ctypes.sizeof(ctypes.c_void_p))
+        if tuple(dims) != (nz, nc, nz):
+            return None
+        lib = ctypes.CDLL(daqp.__file__)  # the extension module exports DAQP's C API
+        # DAQPResult: x, lam, fval, soft_slack, exitflag, iter, nodes, solve_time, setup_time
+        result = np.zeros(16, dtype=np.int32)
+        result.view(np.int64)[:2] = (x.ctypes.data, 0)  # solution into x, no duals
+        handles = np.array(
+            [
+                ctypes.cast(lib.daqp_update_ldp, ctypes.c_void_p).value,
+                ctypes.cast(lib.daqp_solve, ctypes.c_void_p).value,
+                work,
+                address,
+                result.ctypes.data,
+                _DAQP_UPDATE_V_D,
+            ],
+            dtype=np.int64,
+        )
+        optimal = np.array([k for k, v in self._STATUS.items() if v is SolveStatus.OPTIMAL])
+        return DirectDaqp(self._vectors, handles, result, optimal.astype(np.int64))
+
+    def status(self, flag: int) -> SolveStatus:
+        """The :class:`SolveStatus` of a DAQP exit flag."""
+        return self._STATUS.get(flag, SolveStatus.SOLVER_ERROR)
 
     def solve(self, f: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> QPResult:
-        """Update ``f`` and the bounds in the workspace and solve."""
-        self._model.update(f=f, bupper=np.minimum(upper, _BIG), blower=np.maximum(lower, -_BIG))
+        """Update ``f`` and the bounds in the workspace and solve (through ``daqp.Model``).
+
+        The vectors are copied into the problem buffer, so the problem keeps pointing to it.
+        """
+        nz = f.shape[0]
+        f_buf, bupper, blower, _ = self._split(self._vectors, nz, lower.shape[0])
+        f_buf[:] = f
+        np.minimum(upper, _BIG, out=bupper)
+        np.maximum(lower, -_BIG, out=blower)
+        self._model.update(f=f_buf, bupper=bupper, blower=blower)
         z, _, flag, info = self._model.solve()
-        status = self._STATUS.get(flag, SolveStatus.SOLVER_ERROR)
-        return QPResult(np.asarray(z), status, int(info["iterations"]))
+        return QPResult(np.asarray(z), self.status(flag), int(info["iterations"]))
 
 
 class OsqpBackend:
@@ -152,6 +291,8 @@ class OsqpBackend:
     "solved" plans can differ from the exact optimum by ~1e-4 of the input range. DAQP is
     the default; this backend is for large sparse problems and cross-checks.
     """
+
+    direct = None
 
     _STATUS: ClassVar[dict[str, SolveStatus]] = {
         "solved": SolveStatus.OPTIMAL,

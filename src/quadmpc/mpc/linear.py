@@ -18,20 +18,28 @@ soft (exact-penalty) or hard state and output bounds on ``x_1 … x_N``, ``y_1 �
 Substituting the prediction (3.6) gives the QP (3.8)–(3.10), (3.15)–(3.16) in the inputs
 ``z = [u_0 … u_{Nu-1}]``. Its Hessian, constraint matrix, every affine map from
 ``(x, r, d)`` to the linear term and the bounds, and the solver workspace are built once in
-:class:`LinearMPC`; a solve is a few matrix–vector products and one solver call.
+:class:`LinearMPC`. The affine maps are fused into one matrix per layout of ``(r, d)``, whose
+first rows give every constraint row at the unconstrained optimum (3.11) and the next the
+bound offsets and the linear term (3.9); a tick is one compiled call
+(:mod:`quadmpc.mpc._kernel`) that applies that optimum when it is feasible and otherwise
+solves the QP, calling DAQP's C API itself. :meth:`LinearMPC.step` is that call and
+nothing else; :meth:`LinearMPC.solve` checks its arguments, makes the same call and adds the
+predictions, the cost and the slack in an :class:`MPCSolution`.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import scipy.linalg as sla
 
 from quadmpc._validate import as_array
 from quadmpc.errors import NonFiniteError, ParameterError, ShapeError
-from quadmpc.mpc.backends import QPData, SolveStatus, make_backend
+from quadmpc.mpc import _kernel
+from quadmpc.mpc.backends import QPBackend, QPData, SolveStatus, make_backend
 from quadmpc.mpc.condense import hold_matrix, prediction_matrices, target_map
 
 __all__ = ["LinearMPC", "MPCSolution", "SolveStatus"]
@@ -130,6 +138,30 @@ def _stack_blocks(mat: np.ndarray, rows: int, block: int, N: int) -> np.ndarray:
     return mat.reshape(rows, N, block).sum(axis=1)
 
 
+class _InputMap:
+    """The fused affine map of one layout of ``(r, d)`` and its input vector.
+
+    ``Gt`` is ``Gᵀ`` for the kernel rows ``[s; o; f]`` (see :mod:`quadmpc.mpc._kernel`), ``v``
+    the vector ``[x; vec(r); vec(d); 1]`` it is applied to (filled by the kernel), ``Gfc`` the
+    rows ``[f; c_h]`` for the cost of a :class:`MPCSolution` (``c_h·c_h`` the constant part).
+    """
+
+    __slots__ = ("Gfc", "Gt", "v")
+
+    def __init__(self, Gt: np.ndarray, Gfc: np.ndarray) -> None:
+        self.Gt, self.Gfc = Gt, Gfc
+        self.v = np.zeros(Gt.shape[0])
+
+
+class _SolverArgs(NamedTuple):
+    """The kernel's solver arguments: problem vectors, DAQP handles, result, optimal flags."""
+
+    vectors: np.ndarray
+    handles: np.ndarray
+    result: np.ndarray
+    optimal: np.ndarray
+
+
 class LinearMPC:
     """Linear MPC with a condensed QP built once (thesis 3.6–3.16).
 
@@ -167,8 +199,27 @@ class LinearMPC:
     solver_options
         Keyword settings for the backend (e.g. ``{"iter_limit": 100}``).
     on_nonfinite
-        ``"raise"`` (default): non-finite ``x``, ``r`` or ``d`` raise
+        ``"raise"`` (default): non-finite ``x``, ``r`` or ``d`` passed to :meth:`solve` raise
         :class:`~quadmpc.errors.NonFiniteError`; ``"fallback"``: use the fallback input.
+        :meth:`step` always falls back.
+
+    Attributes
+    ----------
+    plan : numpy.ndarray or None
+        The applied plan ``u_0 … u_{N-1}``, ``(N, m)``, of the latest :meth:`step` or
+        :meth:`solve`; a view of an internal buffer, valid until the next call.
+    status : SolveStatus or None
+        Outcome of the latest call.
+    fallback : str or None
+        ``None`` if the latest plan is the QP optimum, else why and which fallback was used.
+    iterations : int
+        Solver iterations of the latest call (0 when the unconstrained optimum was feasible,
+        or on fallback).
+    slack_max : float
+        Largest violation of a state/output bound along the latest plan's prediction (0 on the
+        unconstrained path, NaN on fallback).
+    fallback_count : int
+        Fallbacks since construction or :meth:`reset`.
     """
 
     def __init__(
@@ -241,18 +292,19 @@ class LinearMPC:
         S = hold_matrix(N, Nu, m)
         GS = Gamma @ S
         Cbar = np.kron(np.eye(N), C)
-        self._hold_index = np.minimum(np.arange(N), Nu - 1)
-        self._Phi, self._GS, self._Psi = Phi, GS, Psi
+        self._hold = np.minimum(np.arange(N), Nu - 1).astype(np.int64)
+        # predictions x_0 … x_N of a plan (for MPCSolution): [x; X] = P_x x + P_z z + P_d d
+        self._P_x = np.vstack([np.eye(n), Phi])
+        self._P_z = np.vstack([np.zeros((n, Nu * m)), GS])
+        P_d = np.vstack([np.zeros((n, N * n)), Psi])
+        self._P_d = {1: _stack_blocks(P_d, P_d.shape[0], n, N), 2: P_d}
 
-        self._build_cost(Phi, GS, Psi, Cbar, S)
-        self._build_constraints(Phi, GS, Psi, Cbar, soft, soft_weight)
+        cost_maps = self._build_cost(Phi, GS, Psi, Cbar, S)
+        O_x, O_d = self._build_constraints(Phi, GS, Psi, Cbar, soft, soft_weight)
+        self._build_kernel_maps(cost_maps, O_x, O_d)
         self._solver_name = solver
         self._solver_options = solver_options
-        self._backend = make_backend(solver, self._qp, solver_options)
-        self.fallback_count = 0
-        self._u_last: np.ndarray | None = None
-        self._plan: np.ndarray | None = None
-        self._plan_age = 0
+        self.reset()
 
     # ------------------------------------------------------------------ construction
     @staticmethod
@@ -266,8 +318,13 @@ class LinearMPC:
 
     def _build_cost(
         self, Phi: np.ndarray, GS: np.ndarray, Psi: np.ndarray, Cbar: np.ndarray, S: np.ndarray
-    ) -> None:
-        """Residual ``e = M z − h`` of the cost, ``h = H_x x + H_r r + H_d d + h_0`` (3.8–3.10)."""
+    ) -> tuple[np.ndarray, ...]:
+        """Residual ``e = M z − h`` of the cost, ``h = H_x x + H_r r + H_d d + h_0`` (3.8–3.10).
+
+        Sets the Hessian ``H`` and ``K = −H⁻¹`` (3.11); returns the affine maps of
+        ``(x, r, d, 1)`` onto ``[f; W^{1/2} h]``: the linear term (3.9) and the square root of
+        the constant part of the cost.
+        """
         n, m, p, N = self.n, self.m, self.p, self.N
         ny = N if self.P is None else N - 1  # output stages with weight Q
         T_xr, T_ur = self._T_r[:n], self._T_r[n:]
@@ -315,8 +372,7 @@ class LinearMPC:
         self._H = H
         self._K = -sla.cho_solve(chol, np.eye(H.shape[0]))  # z_unc = K f  (3.11)
         G = -2.0 * M.T @ W  # f = G h  (3.9)
-        # affine maps of (x, r, d) onto [f; Wh h]: the linear term and sqrt of the constant
-        self._cost_maps = tuple(np.vstack([G @ Hm, Wh @ Hm]) for Hm in (H_x, H_r, H_d, h0[:, None]))
+        return tuple(np.vstack([G @ Hm, Wh @ Hm]) for Hm in (H_x, H_r, H_d, h0[:, None]))
 
     def _build_constraints(
         self,
@@ -326,8 +382,12 @@ class LinearMPC:
         Cbar: np.ndarray,
         soft: bool,
         soft_weight: tuple[float, float] | None,
-    ) -> None:
-        """Constraint matrix (3.13)–(3.15): simple input bounds, rate rows, bound rows."""
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Constraint matrix (3.13)–(3.15): simple input bounds, rate rows, bound rows.
+
+        Returns the offsets ``O_x``, ``O_d`` of every row in ``x`` and ``d`` (zero on the input
+        and rate rows): row ``i`` reads ``lower_i − o_i <= (A z)_i <= upper_i − o_i``.
+        """
         n, m, p, N, Nu = self.n, self.m, self.p, self.N, self.Nu
         nz = Nu * m
         # input-rate rows u_k − u_{k−1}, k = 1 … Nu−1, for components with a finite rate bound
@@ -372,66 +432,96 @@ class LinearMPC:
         self._soft = bool(soft_mask.any())
         self._qp = QPData(self._H, rows, soft_mask, w_lin, w_quad)
         self._rows_all = np.vstack([np.eye(nz), rows])
-        self._bound_slice = slice(nz + n_rate, nz + nr)
-        self._has_rate = bool(rate_comp.size)
+        self._A_b = np.ascontiguousarray(self._rows_all[nz + n_rate :])  # state/output rows
         self._no_slack = np.zeros((N, self._n_bounds))
         self._no_slack.flags.writeable = False
-        # bounds without the state-dependent offsets
-        self._lower0 = np.concatenate([np.tile(self.u_min, Nu), rate_lo, b_lo])
-        self._upper0 = np.concatenate([np.tile(self.u_max, Nu), rate_hi, b_hi])
-        # offset of every row: zeros on the input and rate rows
+        # bounds of every row without the state-dependent offsets (3.15)
+        lower0 = np.concatenate([np.tile(self.u_min, Nu), rate_lo, b_lo])
+        upper0 = np.concatenate([np.tile(self.u_max, Nu), rate_hi, b_hi])
+        self._lohi = np.vstack([lower0, upper0])
+        self._rate = np.vstack([self.du_min, self.du_max])
         pad = np.zeros((nz + n_rate, n))
         O_x = np.vstack([pad, big_x])
         O_d = np.vstack([np.zeros((nz + n_rate, N * n)), big_d])
-        self._build_affine_maps(O_x, O_d)
+        return O_x, O_d
 
-    def _build_affine_maps(self, O_x: np.ndarray, O_d: np.ndarray) -> None:
-        """Stack every per-solve affine map of ``(x, r, d)`` into one matrix per argument.
+    def _build_kernel_maps(
+        self, cost_maps: tuple[np.ndarray, ...], O_x: np.ndarray, O_d: np.ndarray
+    ) -> None:
+        """Fuse every per-solve affine map of ``(x, r, d, 1)`` into one matrix (3.9, 3.11, 3.15).
 
-        ``g = G_x x + G_r r + G_d d + g_0 = [s; o; f; c_h]`` with ``o`` the offset of every
-        constraint row (3.15), ``s`` the rows at the unconstrained optimum (3.11) plus ``o``
-        (so the optimum is feasible iff ``lower0 <= s <= upper0``), ``f`` the linear term
-        (3.9) and ``c_h`` with ``c_h·c_h`` the cost constant.
+        Rows ``[s; o; f]`` (see :mod:`quadmpc.mpc._kernel`): ``s = R K f + o`` every
+        constraint row at the unconstrained optimum ``z = K f`` (3.11) plus its offset, so the
+        optimum is feasible iff ``lower0 <= s <= upper0``; ``o`` the offsets of the
+        state/output bound rows; ``f`` the linear term (3.9). Columns: ``x``, the reference
+        sequence ``r_1 … r_N``, the disturbance sequence ``d_0 … d_{N-1}``, the constant.
+        Also the rows ``c_h`` (``c_h·c_h`` the cost constant) for :class:`MPCSolution`.
+        The matrix of each layout of ``(r, d)`` is derived from these on first use.
         """
         n, p, N = self.n, self.p, self.N
-        F_x, F_r, F_d, F_0 = self._cost_maps
         nz = self._H.shape[0]
+        nb = self._A_b.shape[0]
         RK = self._rows_all @ self._K
-        ncost = F_x.shape[0]
-
-        def stack(O: np.ndarray, F: np.ndarray) -> np.ndarray:
-            return np.vstack([RK @ F[:nz] + O, O, F])
-
-        zero_r = np.zeros((O_x.shape[0], N * p))
-        G_x = stack(O_x, F_x)
-        G_r = stack(zero_r, F_r)
-        G_d = stack(O_d, F_d)
-        self._g0 = stack(np.zeros((O_x.shape[0], 1)), F_0)[:, 0]
-        rows = G_x.shape[0]
-        self._G_x = G_x
-        self._G_r = {1: _stack_blocks(G_r, rows, p, N), 2: G_r}
-        self._G_d = {1: _stack_blocks(G_d, rows, n, N), 2: G_d}
-        nc = O_x.shape[0]
-        self._slices = (
-            slice(0, nc),
-            slice(nc, 2 * nc),
-            slice(2 * nc, 2 * nc + nz),
-            slice(2 * nc + nz, 2 * nc + ncost),
+        offsets = (O_x, np.zeros((O_x.shape[0], N * p)), O_d, np.zeros((O_x.shape[0], 1)))
+        self._kernel_rows = np.hstack(
+            [
+                np.vstack([RK @ F[:nz] + O, O[O.shape[0] - nb :], F[:nz]])
+                for F, O in zip(cost_maps, offsets, strict=True)
+            ]
         )
-        # predictions x_0 … x_N of a plan: [x; X] = P_x x + P_z z + P_d d
-        self._P_x = np.vstack([np.eye(n), self._Phi])
-        self._P_z = np.vstack([np.zeros((n, nz)), self._GS])
-        P_d = np.vstack([np.zeros((n, N * n)), self._Psi])
-        self._P_d = {1: _stack_blocks(P_d, P_d.shape[0], n, N), 2: P_d}
+        self._cost_rows = np.hstack([F[nz:] for F in cost_maps])
+        self._col_splits = np.cumsum([n, N * p, N * n])
+        self._maps: list[_InputMap | None] = [None] * 6
+        self._out = np.zeros(self._kernel_rows.shape[0])
+        self._slack_rows = np.zeros(nb)
+        self._first = np.vstack([self.u_min, self.u_max])
+        self._plans = np.zeros((2, N, self.m))
+        self._plan_views = (self._plans[0], self._plans[1])
+        self._u0_views = (self._plans[0, 0], self._plans[1, 0])
+
+    def _input_map(self, index: int) -> _InputMap:
+        """The fused map for ``r`` constant/sequence (``index % 2``) and ``d`` none/constant/
+        sequence (``index // 2``): sequence columns summed for a constant, dropped for none."""
+        n, p, N = self.n, self.p, self.N
+        G = np.vstack([self._kernel_rows, self._cost_rows])
+        rows = G.shape[0]
+        cx, cr, cd, c1 = np.split(G, self._col_splits, axis=1)
+        parts = [cx, cr if index % 2 else _stack_blocks(cr, rows, p, N)]
+        if index // 2:
+            parts.append(cd if index // 2 == 2 else _stack_blocks(cd, rows, n, N))
+        G = np.hstack([*parts, c1])
+        nk = self._kernel_rows.shape[0]
+        nz = self._H.shape[0]
+        imap = _InputMap(np.ascontiguousarray(G[:nk].T), G[nk - nz :])
+        self._maps[index] = imap
+        return imap
 
     # ------------------------------------------------------------------ public API
     def reset(self) -> None:
         """Forget the previous input, plan, warm start and fallback count."""
-        self._backend = make_backend(self._solver_name, self._qp, self._solver_options)
+        self._backend: QPBackend = make_backend(self._solver_name, self._qp, self._solver_options)
+        direct = self._backend.direct
+        if direct is None:
+            nz, nc = self._H.shape[0], self._lohi.shape[1]
+            direct = _SolverArgs(
+                np.zeros(2 * nz + 2 * nc),
+                np.zeros(6, dtype=np.int64),
+                np.zeros(16, dtype=np.int32),
+                np.zeros(0, dtype=np.int64),
+            )
+        self._solver_args = _SolverArgs(
+            direct.vectors, direct.handles, direct.result, direct.optimal
+        )
         self.fallback_count = 0
-        self._u_last = None
-        self._plan = None
+        self.plan: np.ndarray | None = None
+        self.status: SolveStatus | None = None
+        self.fallback: str | None = None
+        self.iterations = 0
+        self.slack_max = float("nan")
+        self._u_last: np.ndarray | None = None
+        self._cur = 1  # buffer of the applied plan; the next plan is written to the other
         self._plan_age = 0
+        self._unconstrained = False
 
     def steady_state(self, r: object, d: object | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Steady-state target ``(x_s, u_s)`` holding the reference ``r`` under ``d``.
@@ -455,6 +545,74 @@ class LinearMPC:
         z = self._target(r, d)
         return z[: self.n], z[self.n :]
 
+    def step(
+        self,
+        x: np.ndarray,
+        r: np.ndarray,
+        d: np.ndarray | None = None,
+        u_prev: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Closed-loop fast path: solve the MPC problem (3.16) and return the input ``u_0``.
+
+        The same computation as :meth:`solve` (same plan, status, fallback chain, rate-bound
+        handling and warm start), without argument checks, predictions, cost or record: one
+        compiled call (:mod:`quadmpc.mpc._kernel`) that applies the unconstrained optimum
+        (3.11) when it is feasible and otherwise solves the QP.
+
+        The caller guarantees the shapes: ``x`` ``(n,)``, ``r`` ``(p,)`` (held over the
+        horizon) or ``(N, p)`` (preview of ``y_1 … y_N``), ``d`` ``None``, ``(n,)`` or
+        ``(N, n)``, ``u_prev`` ``None`` or ``(m,)``, all numpy float64 arrays (other dtypes
+        work but compile a kernel of their own). Arrays whose sizes do not match raise
+        :class:`~quadmpc.errors.ShapeError` before anything is written. Non-finite data
+        never raise: they give the fallback input (as with ``on_nonfinite="fallback"``),
+        and a non-finite ``u_prev`` is treated the same way, ignoring it for the rate bounds.
+
+        Parameters
+        ----------
+        x, r, d, u_prev
+            As in :meth:`solve`.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``u_0`` ``(m,)``, within the input and first-step rate bounds: a view of
+            :attr:`plan`, valid until the next call. The outcome is in :attr:`plan`,
+            :attr:`status`, :attr:`fallback`, :attr:`iterations` and :attr:`slack_max`.
+        """
+        if u_prev is None:
+            u_prev = self._u_last
+        has_prev = u_prev is not None
+        index = r.ndim - 1 + (0 if d is None else 2 * d.ndim)
+        imap = self._maps[index] if 0 <= index < 6 else None
+        if imap is None:
+            if not (r.ndim in (1, 2) and (d is None or d.ndim in (1, 2))):
+                raise ShapeError(self._STEP_SHAPES)
+            imap = self._input_map(index)
+        k = 1 - self._cur
+        code, count, slack_max = _kernel.solve(
+            x, r, d, u_prev if has_prev else self._u0_views[k], has_prev,
+            imap.Gt, imap.v, self._out, self._lohi, self._rate, self._first, self._hold,
+            self._plan_views[k], self._A_b, self._slack_rows, *self._solver_args, False,
+        )  # fmt: skip
+        if code <= _kernel.QP_OPTIMAL:
+            return self._accept(k, SolveStatus.OPTIMAL, None, count, slack_max, code)
+        if code == _kernel.PREPARED:
+            return self._solve_prepared(k, r, d)
+        if code == _kernel.QP_FAILED:
+            status = self._backend.status(count)
+            if status is SolveStatus.OPTIMAL:  # an optimal exit flag with a non-finite solution
+                status = SolveStatus.SOLVER_ERROR
+            return self._fallback(k, status, f"QP {status.value}", r, d)
+        if code == _kernel.NON_FINITE:
+            reason = self._nonfinite_reason(x, r, d, u_prev)
+            return self._fallback(k, SolveStatus.NON_FINITE, reason, r, d)
+        raise ShapeError(self._STEP_SHAPES)
+
+    _STEP_SHAPES = (
+        "step: array sizes do not match the controller; expected x (n,), r (p,) or (N, p), "
+        "d None, (n,) or (N, n), u_prev (m,); solve() checks and names them"
+    )
+
     def solve(
         self,
         x: object,
@@ -463,6 +621,9 @@ class LinearMPC:
         u_prev: object | None = None,
     ) -> MPCSolution:
         """Solve the MPC problem at state ``x`` and return the plan (thesis 3.16).
+
+        Checks and converts the arguments, then makes the call :meth:`step` makes and
+        records its outcome with the predictions, the cost and the slack.
 
         Parameters
         ----------
@@ -485,64 +646,16 @@ class LinearMPC:
         r = self._vector(r, "r", (self.p,), (self.N, self.p))
         if d is not None:
             d = self._vector(d, "d", (self.n,), (self.N, self.n))
-        if u_prev is None:
-            u_prev = self._u_last
-        else:
+        if u_prev is not None:
             u_prev = self._vector(u_prev, "u_prev", (self.m,))
             if not np.isfinite(u_prev).all():
                 raise NonFiniteError("u_prev: contains NaN or infinity")
-        lo_first, up_first = self._first_bounds(u_prev)
-        if not (
-            np.isfinite(x).all() and np.isfinite(r).all() and (d is None or np.isfinite(d).all())
-        ):
-            bad = [
-                name
-                for name, value in (("x", x), ("r", r), ("d", d))
-                if value is not None and not np.isfinite(value).all()
-            ]
-            reason = f"non-finite {', '.join(bad)}"
-            if self.on_nonfinite == "raise":
+        if self.on_nonfinite == "raise":
+            reason = self._nonfinite_reason(x, r, d, None)
+            if reason:
                 raise NonFiniteError(f"{reason} (pass on_nonfinite='fallback' to get a safe input)")
-            return self._fallback(SolveStatus.NON_FINITE, reason, x, r, d, lo_first, up_first, t0)
-
-        g = self._G_x @ x + self._G_r[r.ndim] @ r.ravel() + self._g0
-        if d is not None:
-            g += self._G_d[d.ndim] @ d.ravel()
-        sl_s, sl_o, sl_f, sl_c = self._slices
-        f, c_h = g[sl_f], g[sl_c]
-        nz, m = self.Nu * self.m, self.m
-        lower0, upper0 = self._lower0, self._upper0
-        if self._has_rate and u_prev is not None:
-            lower0, upper0 = lower0.copy(), upper0.copy()
-            lower0[:m], upper0[:m] = lo_first, up_first
-        s_unc = g[sl_s]
-        if (s_unc >= lower0).all() and (s_unc <= upper0).all():
-            # the unconstrained optimum (3.11) is feasible, hence the QP optimum
-            z = s_unc[:nz]
-            cost = float(c_h @ c_h + 0.5 * (f @ z))
-            status, iterations, slack = SolveStatus.OPTIMAL, 0, self._no_slack
-        else:
-            off = g[sl_o]
-            lower, upper = lower0 - off, upper0 - off
-            res = self._backend.solve(f, lower, upper)
-            z, status, iterations = res.z, res.status, res.iterations
-            if status is SolveStatus.OPTIMAL and not np.isfinite(z).all():
-                status = SolveStatus.SOLVER_ERROR
-            if status is not SolveStatus.OPTIMAL:
-                return self._fallback(status, f"QP {status.value}", x, r, d, lo_first, up_first, t0)
-            z = np.minimum(np.maximum(z, lower[:nz]), upper[:nz])
-            rows = self._rows_all[self._bound_slice] @ z
-            lo_b, up_b = lower[self._bound_slice], upper[self._bound_slice]
-            slack = np.maximum(np.maximum(rows - up_b, lo_b - rows), 0.0)
-            w_lin, w_quad = self.soft_weight
-            cost = float(
-                z @ (0.5 * (self._H @ z) + f)
-                + c_h @ c_h
-                + (w_lin * slack.sum() + w_quad * slack @ slack if self._soft else 0.0)
-            )
-        plan = z.reshape(self.Nu, m)[self._hold_index]
-        self._accept(plan, fallback=False)
-        return self._record(plan, x, d, cost, status, None, slack, iterations, t0)
+        self.step(x, r, d, u_prev)
+        return self._record(x, r, d, t0)
 
     # ------------------------------------------------------------------ internals
     def _vector(
@@ -566,61 +679,84 @@ class LinearMPC:
             raise ShapeError(f"{name}: expected shape {want}, got {arr.shape}")
         return arr
 
-    def _first_bounds(self, u_prev: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-        """Bounds of ``u_0``: input bounds intersected with the rate bounds about ``u_prev``.
+    @staticmethod
+    def _nonfinite_reason(
+        x: np.ndarray, r: np.ndarray, d: np.ndarray | None, u_prev: np.ndarray | None
+    ) -> str:
+        """``"non-finite x, r, …"`` naming the non-finite arguments, or ``""``."""
+        bad = [
+            name
+            for name, value in (("x", x), ("r", r), ("d", d), ("u_prev", u_prev))
+            if value is not None and not np.isfinite(value).all()
+        ]
+        return f"non-finite {', '.join(bad)}" if bad else ""
 
-        Where the two do not intersect (a ``u_prev`` beyond the input bounds by more than a
-        rate step) the input bounds win: ``u_0`` is pinned to the input bound nearest
-        ``u_prev``, the admissible input closest to what the rate bound asks.
-        """
-        if u_prev is None:
-            return self.u_min, self.u_max
-        lo = np.maximum(self.u_min, u_prev + self.du_min)
-        hi = np.minimum(self.u_max, u_prev + self.du_max)
-        empty = lo > hi
-        if empty.any():
-            edge = np.clip(u_prev, self.u_min, self.u_max)
-            lo, hi = np.where(empty, edge, lo), np.where(empty, edge, hi)
-        return lo, hi
+    def _solve_prepared(self, k: int, r: np.ndarray, d: np.ndarray | None) -> np.ndarray:
+        """Solve the QP the kernel prepared with the backend's :meth:`solve`, then finish."""
+        nz, nc = self._H.shape[0], self._lohi.shape[1]
+        vectors = self._solver_args.vectors
+        res = self._backend.solve(vectors[:nz], vectors[nz + nc : nz + 2 * nc], vectors[nz:nz + nc])
+        status = res.status
+        if status is SolveStatus.OPTIMAL and not np.isfinite(res.z).all():
+            status = SolveStatus.SOLVER_ERROR
+        if status is not SolveStatus.OPTIMAL:
+            return self._fallback(k, status, f"QP {status.value}", r, d)
+        vectors[nz + 2 * nc :] = res.z
+        slack_max = _kernel.finish(
+            vectors, self._first, self._lohi, self._out, self._hold, self._plan_views[k],
+            self._A_b, self._slack_rows,
+        )  # fmt: skip
+        return self._accept(k, SolveStatus.OPTIMAL, None, res.iterations, slack_max, 1)
 
-    def _accept(self, plan: np.ndarray, *, fallback: bool) -> None:
-        """Remember the applied input and the plan for the next solve and the fallback."""
-        np.clip(plan, self.u_min, self.u_max, out=plan)  # never an input beyond its bounds
-        self._u_last = plan[0].copy()
-        self._plan = plan.copy()
-        self._plan_age = self._plan_age + 1 if fallback else 0
+    def _accept(
+        self,
+        k: int,
+        status: SolveStatus,
+        fallback: str | None,
+        iterations: int,
+        slack_max: float,
+        code: int,
+    ) -> np.ndarray:
+        """Make plan buffer ``k`` the applied plan; it gives the next call's default ``u_prev``
+        and, shifted, its first fallback."""
+        self._cur = k
+        self.plan = self._plan_views[k]
+        self._u_last = self._u0_views[k]
+        self._plan_age = self._plan_age + 1 if fallback is not None else 0
+        self._unconstrained = code == _kernel.FAST
+        self.status, self.fallback = status, fallback
+        self.iterations, self.slack_max = iterations, slack_max
+        return self._u_last
 
     def _fallback(
         self,
+        k: int,
         status: SolveStatus,
         reason: str,
-        x: np.ndarray,
         r: np.ndarray,
         d: np.ndarray | None,
-        lo0: np.ndarray,
-        up0: np.ndarray,
-        t0: float,
-    ) -> MPCSolution:
+    ) -> np.ndarray:
         """Previous plan shifted one step if still admissible, else a saturated safe input.
 
-        ``lo0``/``up0`` bound the first input (input and rate bounds, see
-        :meth:`_first_bounds`).
+        Written to plan buffer ``k``. The first input must lie within the first-step bounds
+        the kernel computed (input and rate bounds about ``u_prev``; ``u_0`` pinned to the
+        input bound nearest ``u_prev`` where they do not intersect).
         """
         self.fallback_count += 1
-        plan = None
-        if self._plan is not None and self._plan_age < self.N - 1:
-            shifted = np.vstack([self._plan[1:], self._plan[-1:]])
-            if (shifted[0] >= lo0).all() and (shifted[0] <= up0).all():
-                plan = shifted
-                reason += "; applied the previous plan shifted one step"
-        if plan is None:
-            u_s = self._safe_target(r, d)
-            u0 = np.clip(u_s, lo0, up0)
-            plan = np.tile(np.clip(u0, self.u_min, self.u_max), (self.N, 1))
+        lo0, up0 = self._first
+        plan = self._plan_views[k]
+        shifted = False
+        if self.plan is not None and self._plan_age < self.N - 1:
+            plan[:-1], plan[-1] = self.plan[1:], self.plan[-1]
+            shifted = bool((plan[0] >= lo0).all() and (plan[0] <= up0).all())
+        if shifted:
+            reason += "; applied the previous plan shifted one step"
+        else:
+            u0 = np.clip(self._safe_target(r, d), lo0, up0)
+            plan[:] = np.clip(u0, self.u_min, self.u_max)
             reason += "; applied the saturated steady-state input"
-        self._accept(plan, fallback=True)
-        slack = np.full((self.N, self._n_bounds), np.nan)
-        return self._record(plan, x, d, float("nan"), status, reason, slack, 0, t0)
+        np.clip(plan, self.u_min, self.u_max, out=plan)  # never an input beyond its bounds
+        return self._accept(k, status, reason, 0, float("nan"), -1)
 
     def _target(self, r: np.ndarray, d: np.ndarray | None) -> np.ndarray:
         """``[x_s; u_s]`` for a constant ``r`` ``(p,)`` and ``d`` ``(n,)`` or ``None``."""
@@ -644,32 +780,44 @@ class LinearMPC:
         return np.clip(mid, self.u_min, self.u_max)
 
     def _record(
-        self,
-        plan: np.ndarray,
-        x: np.ndarray,
-        d: np.ndarray | None,
-        cost: float,
-        status: SolveStatus,
-        fallback: str | None,
-        slack: np.ndarray,
-        iterations: int,
-        t0: float,
+        self, x: np.ndarray, r: np.ndarray, d: np.ndarray | None, t0: float
     ) -> MPCSolution:
-        """Predicted trajectories for ``plan`` and the solution record."""
-        n, N = self.n, self.N
-        X = self._P_x @ x + self._P_z @ plan[: self.Nu].ravel()
+        """The latest call's outcome with its predictions, cost (3.8) and slack."""
+        n, N, nz = self.n, self.N, self._H.shape[0]
+        plan = self.plan.copy()
+        z = plan[: self.Nu].ravel()
+        X = self._P_x @ x + self._P_z @ z
         if d is not None:
             X += self._P_d[d.ndim] @ d.ravel()
         x_pred = X.reshape(N + 1, n)
+        if self.fallback is not None:
+            cost = float("nan")
+            slack = np.full((N, self._n_bounds), np.nan)
+        else:
+            imap = self._maps[r.ndim - 1 + (0 if d is None else 2 * d.ndim)]
+            fc = imap.Gfc @ imap.v
+            f, c_h = fc[:nz], fc[nz:]
+            if self._unconstrained:
+                cost = float(c_h @ c_h + 0.5 * (f @ z))
+                slack = self._no_slack
+            else:
+                rows = self._slack_rows
+                w_lin, w_quad = self.soft_weight
+                cost = float(
+                    z @ (0.5 * (self._H @ z) + f)
+                    + c_h @ c_h
+                    + (w_lin * rows.sum() + w_quad * rows @ rows if self._soft else 0.0)
+                )
+                slack = rows.reshape(N, self._n_bounds).copy()
         return MPCSolution(
             u0=plan[0],
             u=plan,
             x_pred=x_pred,
             y_pred=x_pred @ self.C.T,
             cost=cost,
-            status=status,
-            fallback=fallback,
-            slack=slack.reshape(N, self._n_bounds),
-            iterations=iterations,
+            status=self.status,
+            fallback=self.fallback,
+            slack=slack,
+            iterations=self.iterations,
             solve_time=time.perf_counter() - t0,
         )
