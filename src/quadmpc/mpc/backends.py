@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import ctypes
 import importlib.metadata
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import StrEnum
 from typing import ClassVar, Protocol
@@ -142,12 +143,15 @@ class DirectDaqp:
         The ``DAQPResult`` struct, as int32 (exit flag at index 8, iterations at 9).
     optimal
         The exit flags that mean optimal.
+    status
+        The :class:`SolveStatus` of an exit flag.
     """
 
     vectors: np.ndarray
     handles: np.ndarray
     result: np.ndarray
     optimal: np.ndarray
+    status: Callable[[int], SolveStatus]
 
 
 class DaqpBackend:
@@ -258,7 +262,7 @@ class DaqpBackend:
             dtype=np.int64,
         )
         optimal = np.array([k for k, v in self._STATUS.items() if v is SolveStatus.OPTIMAL])
-        return DirectDaqp(self._vectors, handles, result, optimal.astype(np.int64))
+        return DirectDaqp(self._vectors, handles, result, optimal.astype(np.int64), self.status)
 
     def status(self, flag: int) -> SolveStatus:
         """The :class:`SolveStatus` of a DAQP exit flag."""

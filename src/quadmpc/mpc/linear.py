@@ -133,6 +133,12 @@ def _bounds(lower: object, upper: object, size: int, name: str) -> tuple[np.ndar
     return lo, hi
 
 
+_STEP_SHAPES = (
+    "step: array sizes do not match the controller; expected x (n,), r (p,) or (N, p), "
+    "d None, (n,) or (N, n), u_prev (m,); solve() checks and names them"
+)
+
+
 def _stack_blocks(mat: np.ndarray, rows: int, block: int, N: int) -> np.ndarray:
     """Sum the ``N`` column blocks of width ``block``: the map of a constant sequence."""
     return mat.reshape(rows, N, block).sum(axis=1)
@@ -471,7 +477,8 @@ class LinearMPC:
         )
         self._cost_rows = np.hstack([F[nz:] for F in cost_maps])
         self._col_splits = np.cumsum([n, N * p, N * n])
-        self._maps: list[_InputMap | None] = [None] * 6
+        # maps by [r.ndim][d.ndim, 0 for None]; built on first use
+        self._maps: list[list[_InputMap | None]] = [[None] * 3 for _ in range(3)]
         self._out = np.zeros(self._kernel_rows.shape[0])
         self._slack_rows = np.zeros(nb)
         self._first = np.vstack([self.u_min, self.u_max])
@@ -479,39 +486,71 @@ class LinearMPC:
         self._plan_views = (self._plans[0], self._plans[1])
         self._u0_views = (self._plans[0, 0], self._plans[1, 0])
 
-    def _input_map(self, index: int) -> _InputMap:
-        """The fused map for ``r`` constant/sequence (``index % 2``) and ``d`` none/constant/
-        sequence (``index // 2``): sequence columns summed for a constant, dropped for none."""
+    def _input_map(self, r_ndim: int, d_ndim: int) -> _InputMap:
+        """The fused map for ``r`` constant (ndim 1) or a sequence (2), ``d`` absent (0),
+        constant (1) or a sequence (2): sequence columns summed for a constant, dropped for
+        an absent ``d``."""
+        if r_ndim not in (1, 2) or d_ndim not in (0, 1, 2):
+            raise ShapeError(_STEP_SHAPES)
         n, p, N = self.n, self.p, self.N
         G = np.vstack([self._kernel_rows, self._cost_rows])
         rows = G.shape[0]
         cx, cr, cd, c1 = np.split(G, self._col_splits, axis=1)
-        parts = [cx, cr if index % 2 else _stack_blocks(cr, rows, p, N)]
-        if index // 2:
-            parts.append(cd if index // 2 == 2 else _stack_blocks(cd, rows, n, N))
+        parts = [cx, cr if r_ndim == 2 else _stack_blocks(cr, rows, p, N)]
+        if d_ndim:
+            parts.append(cd if d_ndim == 2 else _stack_blocks(cd, rows, n, N))
         G = np.hstack([*parts, c1])
         nk = self._kernel_rows.shape[0]
         nz = self._H.shape[0]
         imap = _InputMap(np.ascontiguousarray(G[:nk].T), G[nk - nz :])
-        self._maps[index] = imap
+        self._maps[r_ndim][d_ndim] = imap
         return imap
+
+    def _map_of(self, r: np.ndarray, d: np.ndarray | None) -> _InputMap:
+        """The fused map for the layout of ``(r, d)``."""
+        d_ndim = 0 if d is None else d.ndim
+        try:
+            imap = self._maps[r.ndim][d_ndim]
+        except IndexError:
+            imap = None
+        return imap if imap is not None else self._input_map(r.ndim, d_ndim)
+
+    def _kernel_call(
+        self,
+        imap: _InputMap,
+        k: int,
+        x: np.ndarray,
+        r: np.ndarray,
+        d: np.ndarray | None,
+        u_prev: np.ndarray | None,
+        force_qp: bool,
+    ) -> tuple[int, int, float]:
+        """One call of :func:`quadmpc.mpc._kernel.solve` writing plan buffer ``k``."""
+        has_prev = u_prev is not None
+        return _kernel.solve(
+            x, r, d, u_prev if has_prev else self._u0_views[k], has_prev,
+            imap.Gt, imap.v, self._out, self._lohi, self._rate, self._first, self._hold,
+            self._plan_views[k], self._A_b, self._slack_rows, *self._solver_args, force_qp,
+        )  # fmt: skip
 
     # ------------------------------------------------------------------ public API
     def reset(self) -> None:
         """Forget the previous input, plan, warm start and fallback count."""
         self._backend: QPBackend = make_backend(self._solver_name, self._qp, self._solver_options)
         direct = self._backend.direct
-        if direct is None:
+        if direct is None:  # the kernel prepares the QP; the backend's solve() solves it
             nz, nc = self._H.shape[0], self._lohi.shape[1]
-            direct = _SolverArgs(
+            self._solver_args = _SolverArgs(
                 np.zeros(2 * nz + 2 * nc),
                 np.zeros(6, dtype=np.int64),
                 np.zeros(16, dtype=np.int32),
                 np.zeros(0, dtype=np.int64),
             )
-        self._solver_args = _SolverArgs(
-            direct.vectors, direct.handles, direct.result, direct.optimal
-        )
+        else:
+            self._solver_args = _SolverArgs(
+                direct.vectors, direct.handles, direct.result, direct.optimal
+            )
+            self._flag_status = direct.status
         self.fallback_count = 0
         self.plan: np.ndarray | None = None
         self.status: SolveStatus | None = None
@@ -581,37 +620,21 @@ class LinearMPC:
         """
         if u_prev is None:
             u_prev = self._u_last
-        has_prev = u_prev is not None
-        index = r.ndim - 1 + (0 if d is None else 2 * d.ndim)
-        imap = self._maps[index] if 0 <= index < 6 else None
-        if imap is None:
-            if not (r.ndim in (1, 2) and (d is None or d.ndim in (1, 2))):
-                raise ShapeError(self._STEP_SHAPES)
-            imap = self._input_map(index)
         k = 1 - self._cur
-        code, count, slack_max = _kernel.solve(
-            x, r, d, u_prev if has_prev else self._u0_views[k], has_prev,
-            imap.Gt, imap.v, self._out, self._lohi, self._rate, self._first, self._hold,
-            self._plan_views[k], self._A_b, self._slack_rows, *self._solver_args, False,
-        )  # fmt: skip
+        code, count, slack_max = self._kernel_call(self._map_of(r, d), k, x, r, d, u_prev, False)
         if code <= _kernel.QP_OPTIMAL:
             return self._accept(k, SolveStatus.OPTIMAL, None, count, slack_max, code)
         if code == _kernel.PREPARED:
             return self._solve_prepared(k, r, d)
         if code == _kernel.QP_FAILED:
-            status = self._backend.status(count)
+            status = self._flag_status(count)
             if status is SolveStatus.OPTIMAL:  # an optimal exit flag with a non-finite solution
                 status = SolveStatus.SOLVER_ERROR
             return self._fallback(k, status, f"QP {status.value}", r, d)
         if code == _kernel.NON_FINITE:
             reason = self._nonfinite_reason(x, r, d, u_prev)
             return self._fallback(k, SolveStatus.NON_FINITE, reason, r, d)
-        raise ShapeError(self._STEP_SHAPES)
-
-    _STEP_SHAPES = (
-        "step: array sizes do not match the controller; expected x (n,), r (p,) or (N, p), "
-        "d None, (n,) or (N, n), u_prev (m,); solve() checks and names them"
-    )
+        raise ShapeError(_STEP_SHAPES)
 
     def solve(
         self,
@@ -708,6 +731,33 @@ class LinearMPC:
         )  # fmt: skip
         return self._accept(k, SolveStatus.OPTIMAL, None, res.iterations, slack_max, 1)
 
+    def _qp_vectors(
+        self,
+        x: np.ndarray,
+        r: np.ndarray,
+        d: np.ndarray | None = None,
+        u_prev: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(f, lower, upper)`` of the QP :meth:`step` would solve now (3.9, 3.15).
+
+        The same kernel call without its solve (and whether or not the unconstrained optimum
+        is feasible), for handing the same QP to another solver; absent bounds are ±1e30.
+        Leaves the controller's state unchanged.
+        """
+        u_prev = self._u_last if u_prev is None else u_prev
+        code, _, _ = self._kernel_call(self._map_of(r, d), 1 - self._cur, x, r, d, u_prev, True)
+        if code == _kernel.BAD_SHAPE:
+            raise ShapeError(_STEP_SHAPES)
+        if code == _kernel.NON_FINITE:
+            raise NonFiniteError(self._nonfinite_reason(x, r, d, u_prev))
+        nz, nc = self._H.shape[0], self._lohi.shape[1]
+        vectors = self._solver_args.vectors
+        return (
+            vectors[:nz].copy(),
+            vectors[nz + nc : nz + 2 * nc].copy(),
+            vectors[nz : nz + nc].copy(),
+        )
+
     def _accept(
         self,
         k: int,
@@ -794,7 +844,7 @@ class LinearMPC:
             cost = float("nan")
             slack = np.full((N, self._n_bounds), np.nan)
         else:
-            imap = self._maps[r.ndim - 1 + (0 if d is None else 2 * d.ndim)]
+            imap = self._map_of(r, d)
             fc = imap.Gfc @ imap.v
             f, c_h = fc[:nz], fc[nz:]
             if self._unconstrained:
