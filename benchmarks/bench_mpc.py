@@ -1,15 +1,33 @@
-"""Per-solve time of LinearMPC on the thesis' four loops, against CVXPY with parameters.
+"""Per-solve time of LinearMPC: the fast path ``step`` beside ``solve`` and CVXPY (issue 12).
 
-Run ``python benchmarks/bench_mpc.py``. For each loop: a 200-step closed loop on the model,
-timing every ``LinearMPC.solve`` (median, p95), and in the same run the same QP (condensed
-form, soft bounds included) through CVXPY with ``cp.Parameter`` for the state-dependent
-vectors, compiled once, solved by Clarabel at each of the same states.
+Run ``python benchmarks/bench_mpc.py [--repeats 3] [--cvxpy-states 40]``. Two parts:
+
+1. **Fig. 4.13 SISO loops.** ``thesis-fig-4.13`` (circle in wind, four ESOs, thesis weights)
+   is flown once through the public API (``build_controller``, ``Quadrotor.step`` at 1 ms,
+   the wind of a ``simulate`` run) while every call of each loop's ``LinearMPC.solve`` is
+   recorded. Each loop's calls are then replayed from a reset controller: all of them
+   through ``step``, all through ``solve``, and an evenly spaced subset through CVXPY.
+2. **Active-set path.** The x loop (N = 30), the cascade outer loop (N = 30) and the cascade
+   inner loop (N = 10) of ``tests/mpc/thesis_loops.py`` in closed loop on their model under
+   a square-wave reference that saturates them at every switch; times are over the ticks
+   whose QP has an active constraint (DAQP called).
+
+Each repeat times every call (``time.perf_counter`` around the call) and takes the median;
+the table shows the median over repeats. CVXPY solves the same condensed QP (soft rows
+included) with ``cp.Parameter`` for ``f``, ``lower``, ``upper``, compiled once, by Clarabel,
+in the same run; the last column is the largest difference of its ``u_0`` from ``step``'s
+(relative to the input range; Clarabel's default tolerances). "DAQP solve" is DAQP's own
+``solve_time`` (C, ``daqp_solve`` only, without ``daqp_update_ldp``) on the timed ticks.
 """
 
 from __future__ import annotations
 
+import argparse
+import importlib.metadata
+import statistics
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import cvxpy as cp
@@ -18,14 +36,17 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "mpc"))
 from thesis_loops import thesis_loops
 
+import quadmpc
+from quadmpc.model.dynamics import Quadrotor
 from quadmpc.mpc import LinearMPC
+from quadmpc.mpc.backends import RESULT
 
-STEPS = 200
-CVXPY_STEPS = 40  # CVXPY is ~1000× slower; its median over fewer states is enough
+Call = tuple[np.ndarray, np.ndarray, np.ndarray | None]
 
 
-def cvxpy_condensed(mpc: LinearMPC):
-    """The same condensed QP in CVXPY: parameters f, lower, upper; returns a solve function."""
+def cvxpy_condensed(mpc: LinearMPC) -> Callable[[np.ndarray, np.ndarray, np.ndarray], tuple]:
+    """The same condensed QP in CVXPY, parameters f, lower, upper; returns a solve function
+    giving ``(seconds, z)``."""
     qp = mpc._qp
     nz, nr = qp.H.shape[0], qp.A.shape[0]
     z = cp.Variable(nz)
@@ -39,49 +60,149 @@ def cvxpy_condensed(mpc: LinearMPC):
     cost += w_quad * cp.sum_squares(s)
     prob = cp.Problem(cp.Minimize(cost), [rows >= lo - slack, rows <= up + slack])
 
-    def solve(f_v, lo_v, up_v):
+    def solve(f_v: np.ndarray, lo_v: np.ndarray, up_v: np.ndarray) -> tuple[float, np.ndarray]:
         f.value, lo.value, up.value = f_v, np.clip(lo_v, -1e9, 1e9), np.clip(up_v, -1e9, 1e9)
         t0 = time.perf_counter()
         prob.solve(solver=cp.CLARABEL)
-        return time.perf_counter() - t0
+        return time.perf_counter() - t0, np.asarray(z.value)
 
     return solve
 
 
-def qp_vectors(mpc: LinearMPC, x, r, d):
-    """f, lower, upper of the condensed QP at (x, r, d), from the engine's affine maps."""
-    g = mpc._G_x @ x + mpc._G_r[r.ndim] @ r + mpc._g0
-    if d is not None:
-        g += mpc._G_d[d.ndim] @ d
-    _, sl_o, sl_f, _ = mpc._slices
-    return g[sl_f], mpc._lower0 - g[sl_o], mpc._upper0 - g[sl_o]
+def record_fig_4_13() -> dict[str, tuple[LinearMPC, list[Call]]]:
+    """Fly thesis-fig-4.13 through the public API; every loop's MPC and the calls it got."""
+    sc = quadmpc.load_scenario("thesis-fig-4.13")
+    wind = quadmpc.simulate(sc).d_true
+    quad = Quadrotor(sc.vehicle.params())
+    ctrl = quadmpc.build_controller(sc)
+    calls: dict[str, list[Call]] = {name: [] for name in ctrl.loops}
+    for name, loop in ctrl.loops.items():
+
+        def recorder(x, r, d=None, u_prev=None, _solve=loop.mpc.solve, _calls=calls[name]):
+            copy = None if d is None else np.array(d, float)
+            _calls.append((np.array(x, float), np.array(r, float), copy))
+            return _solve(x, r, d, u_prev)
+
+        loop.mpc.solve = recorder
+    ref = sc.make_reference()
+    dt = sc.plant.dt
+    per_tick = round(ctrl.base_period / dt)
+    x = quad.hover(ref.initial_position)[0]
+    ctrl.reset(x, 0.0)
+    for k in range(len(wind) - 1):
+        if k % per_tick == 0:
+            cmd = ctrl.update(k * dt, x, ref)
+        x = quad.step(x, cmd.w, dt, wind[k])
+    for loop in ctrl.loops.values():
+        del loop.mpc.solve  # back to the class's method
+    return {name: (loop.mpc, calls[name]) for name, loop in ctrl.loops.items()}
+
+
+def square_wave_calls(
+    name: str, steps: int = 200, period: int = 25
+) -> tuple[LinearMPC, list[Call]]:
+    """A thesis loop in closed loop on its model, reference switching sign every ``period``."""
+    loop = thesis_loops()[name]
+    mpc = LinearMPC(**loop.kwargs())
+    x, calls = loop.x0.copy(), []
+    for k in range(steps):
+        r = loop.r * (1.0 if (k // period) % 2 == 0 else -1.0)
+        calls.append((x, r, loop.d))
+        u0 = mpc.step(x, r, loop.d)
+        x = loop.A @ x + loop.B @ u0 + (0.0 if loop.d is None else loop.d)
+    mpc.reset()
+    return mpc, calls
+
+
+def per_call(fn: Callable, calls: list[Call]) -> np.ndarray:
+    """Seconds of each call of ``fn(x, r, d)``."""
+    out = np.empty(len(calls))
+    clock = time.perf_counter
+    for i, (x, r, d) in enumerate(calls):
+        t0 = clock()
+        fn(x, r, d)
+        out[i] = clock() - t0
+    return out
+
+
+def measure(
+    mpc: LinearMPC, calls: list[Call], repeats: int, n_cvxpy: int, active_only: bool
+) -> dict[str, float]:
+    """Median-of-medians per-call times of step, solve and CVXPY (over active ticks if asked)."""
+    mpc.reset()
+    active = np.zeros(len(calls), dtype=bool)
+    vectors, u0, c_time = [], [], []
+    for i, (x, r, d) in enumerate(calls):  # the QP of each tick, and which ticks called DAQP
+        vectors.append(mpc._qp_vectors(x, r, d))
+        u0.append(mpc.step(x, r, d).copy())
+        active[i] = mpc.iterations > 0
+        if active[i] and mpc._backend.direct is not None:  # DAQPResult.solve_time
+            c_time.append(mpc._backend.direct.handles.view(np.float64)[RESULT + 6])
+    pick = np.flatnonzero(active) if active_only else np.arange(len(calls))
+    if pick.size == 0:
+        raise RuntimeError("no tick of this scenario reaches the active-set path")
+    sub = pick[np.linspace(0, pick.size - 1, min(n_cvxpy, pick.size)).astype(int)]
+    cvx = cvxpy_condensed(mpc)
+    cvx(*vectors[sub[0]])  # compile once
+    m = mpc.m
+    span = np.where(np.isfinite(mpc.u_max - mpc.u_min), mpc.u_max - mpc.u_min, 1.0)
+    med: dict[str, list[float]] = {"step": [], "solve": [], "cvxpy": []}
+    gap = 0.0
+    for _ in range(repeats):
+        mpc.reset()
+        med["step"].append(np.median(per_call(mpc.step, calls)[pick]))
+        mpc.reset()
+        med["solve"].append(np.median(per_call(mpc.solve, calls)[pick]))
+        runs = [cvx(*vectors[i]) for i in sub]
+        med["cvxpy"].append(np.median([t for t, _ in runs]))
+        for (_, z), i in zip(runs, sub, strict=True):
+            gap = max(gap, float(np.max(np.abs(z[:m] - u0[i]) / span)))
+    out = {k: statistics.median(v) * 1e6 for k, v in med.items()}
+    out.update(qp=int(active.sum()), total=len(calls), gap=gap)
+    out["daqp"] = float(np.median(c_time)) * 1e6 if c_time else float("nan")
+    return out
+
+
+def print_table(title: str, rows: dict[str, dict[str, float]], active_only: bool) -> None:
+    """One table: medians (µs) and ratios."""
+    print(f"\n{title}")
+    what = "timed ticks" if active_only else "QP ticks"
+    daqp = f" {'DAQP solve µs':>13s}" if active_only else ""
+    print(
+        f"{'loop':8s} {'N':>3s} {'nz':>4s} {what:>12s} {'step µs':>8s}{daqp} {'solve µs':>9s} "
+        f"{'solve/step':>10s} {'CVXPY µs':>9s} {'CVXPY/step':>10s} {'CVXPY |Δu0|':>11s}"
+    )
+    for name, (mpc, res) in rows.items():
+        count = f"{res['qp']}/{res['total']}"
+        daqp = f" {res['daqp']:13.1f}" if active_only else ""
+        print(
+            f"{name:8s} {mpc.N:3d} {mpc.Nu * mpc.m:4d} {count:>12s} {res['step']:8.1f}{daqp} "
+            f"{res['solve']:9.1f} {res['solve'] / res['step']:9.1f}× {res['cvxpy']:9.0f} "
+            f"{res['cvxpy'] / res['step']:9.0f}× {res['gap']:11.1e}"
+        )
 
 
 def main() -> None:
-    print(
-        f"{'loop':8s} {'median µs':>10s} {'p95 µs':>8s} {'QP solves':>9s} "
-        f"{'CVXPY median µs':>16s} {'ratio':>7s}"
-    )
-    for name, loop in thesis_loops().items():
-        mpc = LinearMPC(**loop.kwargs())
-        x = loop.x0.copy()
-        times, states, qp_count = [], [], 0
-        for _ in range(STEPS):
-            t0 = time.perf_counter()
-            sol = mpc.solve(x, loop.r, loop.d)
-            times.append(time.perf_counter() - t0)
-            qp_count += sol.iterations > 0
-            states.append(x)
-            x = loop.A @ x + loop.B @ sol.u0 + (0.0 if loop.d is None else loop.d)
-        solve = cvxpy_condensed(mpc)
-        solve(*qp_vectors(mpc, states[0], loop.r, loop.d))  # compile once
-        idx = np.linspace(0, STEPS - 1, CVXPY_STEPS).astype(int)
-        ref = [solve(*qp_vectors(mpc, states[i], loop.r, loop.d)) for i in idx]
-        med, p95 = np.median(times) * 1e6, np.percentile(times, 95) * 1e6
-        ref_med = np.median(ref) * 1e6
-        print(
-            f"{name:8s} {med:10.1f} {p95:8.1f} {qp_count:9d} {ref_med:16.0f} {ref_med / med:6.0f}×"
-        )
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--cvxpy-states", type=int, default=40)
+    args = parser.parse_args()
+    versions = {p: importlib.metadata.version(p) for p in ("numpy", "numba", "daqp", "cvxpy")}
+    print(", ".join(f"{k} {v}" for k, v in versions.items()))
+
+    siso = {
+        name: (mpc, measure(mpc, calls, args.repeats, args.cvxpy_states, active_only=False))
+        for name, (mpc, calls) in record_fig_4_13().items()
+    }
+    direct = all(mpc._backend.direct is not None for mpc, _ in siso.values())
+    print(f"DAQP called directly from the kernel: {direct}")
+    print_table("Fig. 4.13 circle, SISO loops (all ticks)", siso, active_only=False)
+
+    active = {}
+    for name in ("x", "outer", "inner"):
+        mpc, calls = square_wave_calls(name)
+        active[name] = (mpc, measure(mpc, calls, args.repeats, args.cvxpy_states, True))
+    print_table("Active-set path, square-wave reference (ticks calling DAQP)", active, True)
 
 
 if __name__ == "__main__":

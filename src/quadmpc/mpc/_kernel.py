@@ -17,6 +17,10 @@ One call does everything a tick needs between the caller's arrays and the applie
 
 The matrix ``G`` (transposed, ``(len(v), rows)``) is built once by ``LinearMPC``; its rows are
 ``[s (nc); o (nb); f (nz)]``. ``v`` has one more entry than the data: the constant 1.
+
+Everything else the kernel reads or writes lives in a :class:`Workspace`: one float64 and one
+int64 buffer with a header of offsets, so that a call passes the caller's arrays, ``G`` and
+three buffers (numba unboxes every array argument on each call, ~0.1–0.2 µs apiece).
 """
 
 from __future__ import annotations
@@ -26,6 +30,8 @@ import numpy as np
 from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
+
+from quadmpc.mpc.backends import RESULT
 
 BIG = 1e30
 """Magnitude standing for an absent bound in the solver's vectors (DAQP's convention)."""
@@ -79,6 +85,56 @@ def _call_void(typingctx, fn, a, b):
     return sig, codegen
 
 
+class Workspace:
+    """The kernel's memory: every float array in ``floats``, every integer in ``ints``.
+
+    ``ints`` begins with a header: the start of each float segment, the start of each int
+    segment, then the sizes ``m, N, nz, nc, nb``. The attributes are views (numpy, shared
+    with the kernel) named as the segments:
+
+    ``out`` the kernel rows ``(rows,)``; ``v`` the input vector ``(nv,)``, of which a map of
+    ``k`` columns uses the first ``k``; ``first`` the first-step bounds ``(2, m)``;
+    ``slack`` the slack of each bound row ``(nb,)``; ``lohi`` the row bounds without
+    offsets ``(2, nc)``; ``rate`` ``[du_min; du_max]`` ``(2, m)``; ``plans`` two plan
+    buffers ``(2, N, m)``; ``abt`` the bound rows in ``z``, transposed, ``(nz, nb)``;
+    ``hold`` the block of ``z`` applied at each step ``(N,)``.
+    """
+
+    FLOATS = ("out", "v", "first", "slack", "lohi", "rate", "plans", "abt")
+    INTS = ("hold",)
+
+    def __init__(self, *, m: int, N: int, nz: int, nc: int, nb: int, rows: int, nv: int) -> None:
+        sizes_f = (rows, nv, 2 * m, nb, 2 * nc, 2 * m, 2 * N * m, nz * nb)
+        header = len(self.FLOATS) + len(self.INTS) + 5
+        self.floats = np.zeros(sum(sizes_f))
+        self.ints = np.zeros(header + N, dtype=np.int64)
+        starts_f = np.concatenate([[0], np.cumsum(sizes_f)[:-1]])
+        self.ints[:header] = (*starts_f, header, m, N, nz, nc, nb)
+        for name, view in zip(self.FLOATS + self.INTS, _views(self.floats, self.ints), strict=True):
+            setattr(self, name, view)
+
+
+_NF = len(Workspace.FLOATS)
+
+
+@numba.njit(cache=True)
+def _views(floats, ints):
+    """The segments of a :class:`Workspace`, in the order of its ``FLOATS`` and ``INTS``."""
+    m, N, nz, nc, nb = ints[_NF + 1], ints[_NF + 2], ints[_NF + 3], ints[_NF + 4], ints[_NF + 5]
+    f = ints[:_NF]
+    return (
+        floats[f[0] : f[1]],
+        floats[f[1] : f[2]],
+        floats[f[2] : f[3]].reshape((2, m)),
+        floats[f[3] : f[4]],
+        floats[f[4] : f[5]].reshape((2, nc)),
+        floats[f[5] : f[6]].reshape((2, m)),
+        floats[f[6] : f[7]].reshape((2, N, m)),
+        floats[f[7] :].reshape((nz, nb)),
+        ints[ints[_NF] :],
+    )
+
+
 @numba.njit(cache=True)
 def _gather(v, x, r, d):
     """``v = [x; vec(r); vec(d); 1]``; ``False`` if an entry is not finite."""
@@ -103,13 +159,21 @@ def _gather(v, x, r, d):
 
 @numba.njit(cache=True)
 def _rows(Gt, v, out, start, stop):
-    """``out[start:stop] = G[start:stop] @ v`` with ``Gt = Gᵀ`` (column sweeps, vectorised)."""
-    for i in range(start, stop):
-        out[i] = 0.0
-    for j in range(v.shape[0]):
+    """``out[start:stop] = G[start:stop] @ v[:len(Gt)]`` with ``Gt = Gᵀ``.
+
+    Column sweeps over contiguous views with zero-based indices, which LLVM vectorises (an
+    index that may be negative would be wrapped, and that blocks it). Each entry is summed
+    in the order of ``v`` with a multiply and an add (no fused multiply-add).
+    """
+    o = out[start:stop]
+    n = o.shape[0]
+    for i in range(n):
+        o[i] = 0.0
+    for j in range(Gt.shape[0]):
         vj = v[j]
-        for i in range(start, stop):
-            out[i] += Gt[j, i] * vj
+        g = Gt[j, start:stop]
+        for i in range(n):
+            o[i] += g[i] * vj
 
 
 @numba.njit(cache=True)
@@ -135,9 +199,11 @@ def _write_plan(z, plan, hold, lohi):
 
 
 @numba.njit(cache=True)
-def _finish(qp, first, lohi, out, hold, plan, A_b, slack):
-    """Clip the QP solution to its box, write the plan, return the largest bound slack."""
-    nb, nz = A_b.shape
+def _finish(floats, ints, k, qp):
+    """Clip the QP solution (in ``qp``) to its box, write plan ``k``, return the largest
+    slack of a state/output bound row (each row's slack is written too)."""
+    out, _, first, slack, lohi, _, plans, abt, hold = _views(floats, ints)
+    nz, nb = abt.shape
     nc = lohi.shape[1]
     m = first.shape[1]
     nfree = nc - nb
@@ -145,13 +211,12 @@ def _finish(qp, first, lohi, out, hold, plan, A_b, slack):
     for i in range(nz):
         lo, hi = _bounds_of_row(i, m, nfree, first, lohi, out, nc)
         z[i] = min(max(z[i], lo), hi)
-    _write_plan(z, plan, hold, lohi)
+    _write_plan(z, plans[k], hold, lohi)
+    _rows(abt, z, slack, 0, nb)  # the bound rows at z
     largest = 0.0
     for b in range(nb):
-        row = 0.0
-        for j in range(nz):
-            row += A_b[b, j] * z[j]
         lo, hi = _bounds_of_row(nfree + b, m, nfree, first, lohi, out, nc)
+        row = slack[b]
         s = max(max(row - hi, lo - row), 0.0)
         slack[b] = s
         largest = max(largest, s)
@@ -159,10 +224,7 @@ def _finish(qp, first, lohi, out, hold, plan, A_b, slack):
 
 
 @numba.njit(cache=True)
-def solve(
-    x, r, d, u_prev, has_prev, Gt, v, out, lohi, rate, first, hold, plan, A_b, slack, qp, daqp,
-    result, optimal, force_qp,
-):  # fmt: skip
+def solve(x, r, d, u_prev, has_prev, Gt, k, floats, ints, qp, daqp, force_qp):
     """Advance one tick; see the module docstring. Returns ``(code, count, slack_max)``.
 
     Parameters
@@ -170,23 +232,16 @@ def solve(
     x, r, d, u_prev
         State, reference (constant or preview), disturbance (``None``, constant or sequence)
         and previous input (read only if ``has_prev``).
-    Gt, v, out
-        ``Gᵀ`` for this ``(r, d)`` layout, its input vector and the row buffer.
-    lohi, rate
-        ``[lower; upper]`` of the constraint rows without offsets, ``(2, nc)`` (the first
-        ``Nu·m`` are the input bounds); ``[du_min; du_max]``, ``(2, m)``.
-    first
-        Written: bounds of ``u_0``, ``(2, m)``.
-    hold, plan
-        Block of ``z`` applied at each step ``(N,)``; written: the plan ``(N, m)``.
-    A_b, slack
-        Rows of the state/output bounds in ``z``, ``(nb, nz)``; written: their slack.
+    Gt
+        ``Gᵀ`` for this ``(r, d)`` layout, ``(len(v), rows)``.
+    k
+        The plan buffer to write.
+    floats, ints
+        The :class:`Workspace`.
     qp
         Written: ``[f; upper; lower; z]``, the memory the QP solver reads and writes.
-    daqp, result, optimal
-        DAQP's ``[update_ldp, solve, workspace, problem, result, mask]`` addresses (all zero
-        for no direct call), the ``DAQPResult`` as int32 (exit flag at 8, iterations at 9),
-        and the exit flags that mean optimal.
+    daqp
+        :attr:`~quadmpc.mpc.backends.DirectDaqp.handles` (all zero: no direct call).
     force_qp
         Prepare the QP vectors even when the unconstrained optimum is feasible (no solve).
 
@@ -195,11 +250,14 @@ def solve(
     code, count, slack_max
         ``count`` is the iteration count, or DAQP's exit flag for ``QP_FAILED``.
     """
+    out, v, first, _, lohi, rate, plans, abt, hold = _views(floats, ints)
     m = first.shape[1]
-    nb, nz = A_b.shape
+    nz, nb = abt.shape
     nc = lohi.shape[1]
     size = x.size + r.size + (0 if d is None else d.size)
-    if size + 1 != v.shape[0] or (has_prev and u_prev.shape[0] != m):
+    rows = nc + nb + nz
+    bad = size + 1 != Gt.shape[0] or Gt.shape[0] > v.shape[0] or Gt.shape[1] != rows
+    if bad or (has_prev and u_prev.shape[0] != m) or not 0 <= k <= 1:
         return BAD_SHAPE, 0, 0.0
     prev_ok = has_prev
     if has_prev:
@@ -226,9 +284,9 @@ def solve(
                 feasible = False
                 break
         if feasible:
-            _write_plan(out, plan, hold, lohi)
+            _write_plan(out, plans[k], hold, lohi)
             return FAST, 0, 0.0
-    _rows(Gt, v, out, nc, nc + nb + nz)
+    _rows(Gt, v, out, nc, rows)
     for i in range(nz):
         qp[i] = out[nc + nb + i]
     for i in range(nc):
@@ -239,19 +297,21 @@ def solve(
         return PREPARED, 0, 0.0
     _call_int(daqp[0], daqp[5], daqp[2], daqp[3])  # daqp_update_ldp(mask, work, problem)
     _call_void(daqp[1], daqp[4], daqp[2])  # daqp_solve(result, work)
-    flag, iterations = np.int64(result[8]), np.int64(result[9])
+    word = daqp[RESULT + 4]  # exitflag, iter: the low and high int32 (little-endian)
+    flag = (word & 0xFFFFFFFF) - ((word & 0x80000000) << 1)
+    iterations = word >> 32
     ok = False
-    for e in optimal:
+    for e in daqp[RESULT + 8 : RESULT + 8 + daqp[6]]:
         ok |= flag == e
     if ok:
         for i in range(nz):
             ok &= np.isfinite(qp[nz + 2 * nc + i])
     if not ok:
         return QP_FAILED, flag, 0.0
-    return QP_OPTIMAL, iterations, _finish(qp, first, lohi, out, hold, plan, A_b, slack)
+    return QP_OPTIMAL, iterations, _finish(floats, ints, k, qp)
 
 
 @numba.njit(cache=True)
-def finish(qp, first, lohi, out, hold, plan, A_b, slack):
+def finish(floats, ints, k, qp):
     """After ``PREPARED`` and a solve by the backend (solution in ``qp``): see :func:`_finish`."""
-    return _finish(qp, first, lohi, out, hold, plan, A_b, slack)
+    return _finish(floats, ints, k, qp)

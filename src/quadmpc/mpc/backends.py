@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import ctypes
 import importlib.metadata
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import StrEnum
@@ -127,6 +128,11 @@ class _DAQPProblem(ctypes.Structure):
 _DAQP_UPDATE_V_D = 4 | 8  # DAQP_UPDATE_v | DAQP_UPDATE_d, as Model.update(f=, bupper=, blower=)
 _DAQP_DIRECT_VERSIONS = ("0.11.",)  # DAQPResult layout checked against these versions' api.h
 
+RESULT = 8
+"""Index in :attr:`DirectDaqp.handles` of the ``DAQPResult`` struct (8 int64 words: ``x``,
+``lam``, ``fval``, ``soft_slack``, then ``exitflag`` and ``iter`` as the low and high int32
+of word 4, ``nodes``, ``solve_time`` in word 6, ``setup_time``)."""
+
 
 @dataclass(frozen=True)
 class DirectDaqp:
@@ -138,19 +144,15 @@ class DirectDaqp:
         ``[f; bupper; blower; x]``, ``(2 nz + 2 (nz + nr),)``: the memory DAQP's problem
         points to (the kernel writes ``f`` and the bounds) and its solution is copied to.
     handles
-        int64 ``[daqp_update_ldp, daqp_solve, workspace, problem, result, update mask]``.
-    result
-        The ``DAQPResult`` struct, as int32 (exit flag at index 8, iterations at 9).
-    optimal
-        The exit flags that mean optimal.
+        int64: ``[daqp_update_ldp, daqp_solve, workspace, problem, result, update mask,
+        k, 0]``, the ``DAQPResult`` struct at :data:`RESULT` (its ``x`` pointing into
+        ``vectors``, no duals), then the ``k`` exit flags that mean optimal.
     status
         The :class:`SolveStatus` of an exit flag.
     """
 
     vectors: np.ndarray
     handles: np.ndarray
-    result: np.ndarray
-    optimal: np.ndarray
     status: Callable[[int], SolveStatus]
 
 
@@ -223,7 +225,11 @@ class DaqpBackend:
             version = importlib.metadata.version("daqp")
         except importlib.metadata.PackageNotFoundError:
             return None
-        if not version.startswith(_DAQP_DIRECT_VERSIONS) or ctypes.sizeof(ctypes.c_void_p) != 8:
+        if (
+            not version.startswith(_DAQP_DIRECT_VERSIONS)
+            or ctypes.sizeof(ctypes.c_void_p) != 8
+            or sys.byteorder != "little"
+        ):
             return None
         # daqp.Model (Cython): PyObject_HEAD, DAQPWorkspace* _work, DAQPProblem _qp, ...
         base = id(self._model)
@@ -247,22 +253,21 @@ class DaqpBackend:
         if tuple(dims) != (nz, nc, nz):
             return None
         lib = ctypes.CDLL(daqp.__file__)  # the extension module exports DAQP's C API
-        # DAQPResult: x, lam, fval, soft_slack, exitflag, iter, nodes, solve_time, setup_time
-        result = np.zeros(16, dtype=np.int32)
-        result.view(np.int64)[:2] = (x.ctypes.data, 0)  # solution into x, no duals
-        handles = np.array(
-            [
-                ctypes.cast(lib.daqp_update_ldp, ctypes.c_void_p).value,
-                ctypes.cast(lib.daqp_solve, ctypes.c_void_p).value,
-                work,
-                address,
-                result.ctypes.data,
-                _DAQP_UPDATE_V_D,
-            ],
-            dtype=np.int64,
+        optimal = [k for k, v in self._STATUS.items() if v is SolveStatus.OPTIMAL]
+        handles = np.zeros(RESULT + 8 + len(optimal), dtype=np.int64)
+        handles[:RESULT] = (
+            ctypes.cast(lib.daqp_update_ldp, ctypes.c_void_p).value,
+            ctypes.cast(lib.daqp_solve, ctypes.c_void_p).value,
+            work,
+            address,
+            handles.ctypes.data + RESULT * handles.itemsize,
+            _DAQP_UPDATE_V_D,
+            len(optimal),
+            0,
         )
-        optimal = np.array([k for k, v in self._STATUS.items() if v is SolveStatus.OPTIMAL])
-        return DirectDaqp(self._vectors, handles, result, optimal.astype(np.int64), self.status)
+        handles[RESULT] = x.ctypes.data
+        handles[RESULT + 8 :] = optimal
+        return DirectDaqp(self._vectors, handles, self.status)
 
     def status(self, flag: int) -> SolveStatus:
         """The :class:`SolveStatus` of a DAQP exit flag."""

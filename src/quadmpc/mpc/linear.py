@@ -144,28 +144,16 @@ def _stack_blocks(mat: np.ndarray, rows: int, block: int, N: int) -> np.ndarray:
     return mat.reshape(rows, N, block).sum(axis=1)
 
 
-class _InputMap:
-    """The fused affine map of one layout of ``(r, d)`` and its input vector.
+class _InputMap(NamedTuple):
+    """The fused affine map of one layout of ``(r, d)``.
 
-    ``Gt`` is ``Gᵀ`` for the kernel rows ``[s; o; f]`` (see :mod:`quadmpc.mpc._kernel`), ``v``
-    the vector ``[x; vec(r); vec(d); 1]`` it is applied to (filled by the kernel), ``Gfc`` the
-    rows ``[f; c_h]`` for the cost of a :class:`MPCSolution` (``c_h·c_h`` the constant part).
+    ``Gt`` is ``Gᵀ`` for the kernel rows ``[s; o; f]`` (see :mod:`quadmpc.mpc._kernel`),
+    applied to ``v = [x; vec(r); vec(d); 1]``; ``Gfc`` the rows ``[f; c_h]`` for the cost of
+    an :class:`MPCSolution` (``c_h·c_h`` the constant part).
     """
 
-    __slots__ = ("Gfc", "Gt", "v")
-
-    def __init__(self, Gt: np.ndarray, Gfc: np.ndarray) -> None:
-        self.Gt, self.Gfc = Gt, Gfc
-        self.v = np.zeros(Gt.shape[0])
-
-
-class _SolverArgs(NamedTuple):
-    """The kernel's solver arguments: problem vectors, DAQP handles, result, optimal flags."""
-
-    vectors: np.ndarray
-    handles: np.ndarray
-    result: np.ndarray
-    optimal: np.ndarray
+    Gt: np.ndarray
+    Gfc: np.ndarray
 
 
 class LinearMPC:
@@ -438,14 +426,13 @@ class LinearMPC:
         self._soft = bool(soft_mask.any())
         self._qp = QPData(self._H, rows, soft_mask, w_lin, w_quad)
         self._rows_all = np.vstack([np.eye(nz), rows])
-        self._A_b = np.ascontiguousarray(self._rows_all[nz + n_rate :])  # state/output rows
+        self._A_bt = np.ascontiguousarray(self._rows_all[nz + n_rate :].T)  # bound rows, ᵀ
         self._no_slack = np.zeros((N, self._n_bounds))
         self._no_slack.flags.writeable = False
         # bounds of every row without the state-dependent offsets (3.15)
         lower0 = np.concatenate([np.tile(self.u_min, Nu), rate_lo, b_lo])
         upper0 = np.concatenate([np.tile(self.u_max, Nu), rate_hi, b_hi])
-        self._lohi = np.vstack([lower0, upper0])
-        self._rate = np.vstack([self.du_min, self.du_max])
+        self._lohi0 = np.vstack([lower0, upper0])
         pad = np.zeros((nz + n_rate, n))
         O_x = np.vstack([pad, big_x])
         O_d = np.vstack([np.zeros((nz + n_rate, N * n)), big_d])
@@ -466,7 +453,7 @@ class LinearMPC:
         """
         n, p, N = self.n, self.p, self.N
         nz = self._H.shape[0]
-        nb = self._A_b.shape[0]
+        nb = self._A_bt.shape[1]
         RK = self._rows_all @ self._K
         offsets = (O_x, np.zeros((O_x.shape[0], N * p)), O_d, np.zeros((O_x.shape[0], 1)))
         self._kernel_rows = np.hstack(
@@ -479,12 +466,22 @@ class LinearMPC:
         self._col_splits = np.cumsum([n, N * p, N * n])
         # maps by [r.ndim][d.ndim, 0 for None]; built on first use
         self._maps: list[list[_InputMap | None]] = [[None] * 3 for _ in range(3)]
-        self._out = np.zeros(self._kernel_rows.shape[0])
-        self._slack_rows = np.zeros(nb)
-        self._first = np.vstack([self.u_min, self.u_max])
-        self._plans = np.zeros((2, N, self.m))
-        self._plan_views = (self._plans[0], self._plans[1])
-        self._u0_views = (self._plans[0, 0], self._plans[1, 0])
+        ws = _kernel.Workspace(
+            m=self.m,
+            N=N,
+            nz=nz,
+            nc=self._lohi0.shape[1],
+            nb=nb,
+            rows=self._kernel_rows.shape[0],
+            nv=n + N * p + N * n + 1,
+        )
+        ws.lohi[:], ws.rate[:] = self._lohi0, np.vstack([self.du_min, self.du_max])
+        ws.abt[:], ws.hold[:] = self._A_bt, self._hold
+        self._ws = ws
+        self._first, self._slack_rows = ws.first, ws.slack
+        self._no_prev = np.zeros(self.m)  # stands for an absent u_prev (not read)
+        self._plan_views = (ws.plans[0], ws.plans[1])
+        self._u0_views = (ws.plans[0, 0], ws.plans[1, 0])
 
     def _input_map(self, r_ndim: int, d_ndim: int) -> _InputMap:
         """The fused map for ``r`` constant (ndim 1) or a sequence (2), ``d`` absent (0),
@@ -515,42 +512,20 @@ class LinearMPC:
             imap = None
         return imap if imap is not None else self._input_map(r.ndim, d_ndim)
 
-    def _kernel_call(
-        self,
-        imap: _InputMap,
-        k: int,
-        x: np.ndarray,
-        r: np.ndarray,
-        d: np.ndarray | None,
-        u_prev: np.ndarray | None,
-        force_qp: bool,
-    ) -> tuple[int, int, float]:
-        """One call of :func:`quadmpc.mpc._kernel.solve` writing plan buffer ``k``."""
-        has_prev = u_prev is not None
-        return _kernel.solve(
-            x, r, d, u_prev if has_prev else self._u0_views[k], has_prev,
-            imap.Gt, imap.v, self._out, self._lohi, self._rate, self._first, self._hold,
-            self._plan_views[k], self._A_b, self._slack_rows, *self._solver_args, force_qp,
-        )  # fmt: skip
-
     # ------------------------------------------------------------------ public API
     def reset(self) -> None:
         """Forget the previous input, plan, warm start and fallback count."""
         self._backend: QPBackend = make_backend(self._solver_name, self._qp, self._solver_options)
         direct = self._backend.direct
         if direct is None:  # the kernel prepares the QP; the backend's solve() solves it
-            nz, nc = self._H.shape[0], self._lohi.shape[1]
-            self._solver_args = _SolverArgs(
-                np.zeros(2 * nz + 2 * nc),
-                np.zeros(6, dtype=np.int64),
-                np.zeros(16, dtype=np.int32),
-                np.zeros(0, dtype=np.int64),
-            )
+            nz, nc = self._H.shape[0], self._lohi0.shape[1]
+            self._qpvec = np.zeros(2 * nz + 2 * nc)
+            handles = np.zeros(1, dtype=np.int64)
         else:
-            self._solver_args = _SolverArgs(
-                direct.vectors, direct.handles, direct.result, direct.optimal
-            )
+            self._qpvec, handles = direct.vectors, direct.handles
             self._flag_status = direct.status
+        # the kernel's arguments after G and the plan buffer
+        self._buffers = (self._ws.floats, self._ws.ints, self._qpvec, handles)
         self.fallback_count = 0
         self.plan: np.ndarray | None = None
         self.status: SolveStatus | None = None
@@ -621,7 +596,11 @@ class LinearMPC:
         if u_prev is None:
             u_prev = self._u_last
         k = 1 - self._cur
-        code, count, slack_max = self._kernel_call(self._map_of(r, d), k, x, r, d, u_prev, False)
+        has_prev = u_prev is not None
+        code, count, slack_max = _kernel.solve(
+            x, r, d, u_prev if has_prev else self._no_prev, has_prev, self._map_of(r, d).Gt, k,
+            *self._buffers, False,
+        )  # fmt: skip
         if code <= _kernel.QP_OPTIMAL:
             return self._accept(k, SolveStatus.OPTIMAL, None, count, slack_max, code)
         if code == _kernel.PREPARED:
@@ -716,8 +695,8 @@ class LinearMPC:
 
     def _solve_prepared(self, k: int, r: np.ndarray, d: np.ndarray | None) -> np.ndarray:
         """Solve the QP the kernel prepared with the backend's :meth:`solve`, then finish."""
-        nz, nc = self._H.shape[0], self._lohi.shape[1]
-        vectors = self._solver_args.vectors
+        nz, nc = self._H.shape[0], self._lohi0.shape[1]
+        vectors = self._qpvec
         res = self._backend.solve(vectors[:nz], vectors[nz + nc : nz + 2 * nc], vectors[nz:nz + nc])
         status = res.status
         if status is SolveStatus.OPTIMAL and not np.isfinite(res.z).all():
@@ -725,10 +704,7 @@ class LinearMPC:
         if status is not SolveStatus.OPTIMAL:
             return self._fallback(k, status, f"QP {status.value}", r, d)
         vectors[nz + 2 * nc :] = res.z
-        slack_max = _kernel.finish(
-            vectors, self._first, self._lohi, self._out, self._hold, self._plan_views[k],
-            self._A_b, self._slack_rows,
-        )  # fmt: skip
+        slack_max = _kernel.finish(self._ws.floats, self._ws.ints, k, vectors)
         return self._accept(k, SolveStatus.OPTIMAL, None, res.iterations, slack_max, 1)
 
     def _qp_vectors(
@@ -745,13 +721,17 @@ class LinearMPC:
         Leaves the controller's state unchanged.
         """
         u_prev = self._u_last if u_prev is None else u_prev
-        code, _, _ = self._kernel_call(self._map_of(r, d), 1 - self._cur, x, r, d, u_prev, True)
+        k, has_prev = 1 - self._cur, u_prev is not None
+        code, _, _ = _kernel.solve(
+            x, r, d, u_prev if has_prev else self._no_prev, has_prev, self._map_of(r, d).Gt, k,
+            *self._buffers, True,
+        )  # fmt: skip
         if code == _kernel.BAD_SHAPE:
             raise ShapeError(_STEP_SHAPES)
         if code == _kernel.NON_FINITE:
             raise NonFiniteError(self._nonfinite_reason(x, r, d, u_prev))
-        nz, nc = self._H.shape[0], self._lohi.shape[1]
-        vectors = self._solver_args.vectors
+        nz, nc = self._H.shape[0], self._lohi0.shape[1]
+        vectors = self._qpvec
         return (
             vectors[:nz].copy(),
             vectors[nz + nc : nz + 2 * nc].copy(),
@@ -845,7 +825,7 @@ class LinearMPC:
             slack = np.full((N, self._n_bounds), np.nan)
         else:
             imap = self._map_of(r, d)
-            fc = imap.Gfc @ imap.v
+            fc = imap.Gfc @ self._ws.v[: imap.Gt.shape[0]]
             f, c_h = fc[:nz], fc[nz:]
             if self._unconstrained:
                 cost = float(c_h @ c_h + 0.5 * (f @ z))
