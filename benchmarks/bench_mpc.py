@@ -7,6 +7,9 @@ Run ``python benchmarks/bench_mpc.py [--repeats 3] [--cvxpy-states 40]``. Two pa
    the wind of a ``simulate`` run) while every call of each loop's ``LinearMPC.solve`` is
    recorded. Each loop's calls are then replayed from a reset controller: all of them
    through ``step``, all through ``solve``, and an evenly spaced subset through CVXPY.
+   Beside it, for the x loop, two floors measured in the same run: the kernel's call
+   overhead (a compiled function with an empty body taking the same arguments) and one
+   matrix-vector product with the fused matrix (``numpy.dot`` into a preallocated vector).
 2. **Active-set path.** The x loop (N = 30), the cascade outer loop (N = 30) and the cascade
    inner loop (N = 10) of ``tests/mpc/thesis_loops.py`` in closed loop on their model under
    a square-wave reference that saturates them at every switch; times are over the ticks
@@ -31,6 +34,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import cvxpy as cp
+import numba
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "mpc"))
@@ -163,6 +167,26 @@ def measure(
     return out
 
 
+@numba.njit(cache=True)
+def _empty(x, r, d, u_prev, has_prev, Gt, k, floats, ints, qp, daqp, force_qp):
+    """The kernel's signature with nothing inside: the cost of calling it."""
+    return 0, 0, 0.0
+
+
+def floors(mpc: LinearMPC, calls: list[Call], repeats: int) -> dict[str, float]:
+    """Median-of-medians µs of the call overhead and of one fused matvec, on ``calls``."""
+    x0, r0, d0 = calls[0]
+    Gt = mpc._map_of(r0, d0).Gt
+    G, v, out = np.ascontiguousarray(Gt.T), np.ones(Gt.shape[0]), np.empty(Gt.shape[1])
+    args = (mpc._no_prev, False, Gt, 0, *mpc._buffers, False)
+    _empty(x0, r0, d0, *args)
+    med: dict[str, list[float]] = {"call": [], "matvec": []}
+    for _ in range(repeats):
+        med["call"].append(np.median(per_call(lambda x, r, d: _empty(x, r, d, *args), calls)))
+        med["matvec"].append(np.median(per_call(lambda x, r, d: np.dot(G, v, out=out), calls)))
+    return {k: statistics.median(v) * 1e6 for k, v in med.items()}
+
+
 def print_table(title: str, rows: dict[str, dict[str, float]], active_only: bool) -> None:
     """One table: medians (µs) and ratios."""
     print(f"\n{title}")
@@ -190,13 +214,19 @@ def main() -> None:
     versions = {p: importlib.metadata.version(p) for p in ("numpy", "numba", "daqp", "cvxpy")}
     print(", ".join(f"{k} {v}" for k, v in versions.items()))
 
+    recorded = record_fig_4_13()
     siso = {
         name: (mpc, measure(mpc, calls, args.repeats, args.cvxpy_states, active_only=False))
-        for name, (mpc, calls) in record_fig_4_13().items()
+        for name, (mpc, calls) in recorded.items()
     }
     direct = all(mpc._backend.direct is not None for mpc, _ in siso.values())
     print(f"DAQP called directly from the kernel: {direct}")
     print_table("Fig. 4.13 circle, SISO loops (all ticks)", siso, active_only=False)
+    low = floors(*recorded["x"], args.repeats)
+    print(
+        f"x loop floors: kernel call with an empty body {low['call']:.1f} µs, "
+        f"one fused matvec {low['matvec']:.1f} µs"
+    )
 
     active = {}
     for name in ("x", "outer", "inner"):

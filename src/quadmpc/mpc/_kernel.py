@@ -18,9 +18,10 @@ One call does everything a tick needs between the caller's arrays and the applie
 The matrix ``G`` (transposed, ``(len(v), rows)``) is built once by ``LinearMPC``; its rows are
 ``[s (nc); o (nb); f (nz)]``. ``v`` has one more entry than the data: the constant 1.
 
-Everything else the kernel reads or writes lives in a :class:`Workspace`: one float64 and one
-int64 buffer with a header of offsets, so that a call passes the caller's arrays, ``G`` and
-three buffers (numba unboxes every array argument on each call, ~0.1–0.2 µs apiece).
+Everything else the kernel reads or writes lives in a :class:`Workspace` (one float64 and one
+int64 buffer with a header of offsets) and in the solver's two buffers (problem vectors, DAQP
+handles), so that a call passes the caller's arrays, ``G`` and four buffers: numba unboxes
+every array argument on each call, ~0.1–0.2 µs apiece.
 """
 
 from __future__ import annotations
@@ -60,9 +61,8 @@ def _call_int(typingctx, fn, a, b, c):
         fn_addr, a_val, b_addr, c_addr = args
         i32, ptr = ir.IntType(32), ir.IntType(8).as_pointer()
         fn_ptr = builder.inttoptr(fn_addr, ir.FunctionType(i32, [i32, ptr, ptr]).as_pointer())
-        call_args = [a_val, b_addr, c_addr]
-        call_args = [builder.trunc(a_val, i32)] + [builder.inttoptr(v, ptr) for v in call_args[1:]]
-        out = builder.call(fn_ptr, call_args)
+        call_args = [builder.trunc(a_val, i32), builder.inttoptr(b_addr, ptr)]
+        out = builder.call(fn_ptr, [*call_args, builder.inttoptr(c_addr, ptr)])
         return builder.sext(out, ir.IntType(64))
 
     return sig, codegen
