@@ -20,7 +20,9 @@ the table shows the median over repeats. CVXPY solves the same condensed QP (sof
 included) with ``cp.Parameter`` for ``f``, ``lower``, ``upper``, compiled once, by Clarabel,
 in the same run; the last column is the largest difference of its ``u_0`` from ``step``'s
 (relative to the input range; Clarabel's default tolerances). "DAQP solve" is DAQP's own
-``solve_time`` (C, ``daqp_solve`` only, without ``daqp_update_ldp``) on the timed ticks.
+``solve_time`` (C, ``daqp_solve`` only, without ``daqp_update_ldp``) on the timed ticks;
+"via Model" is ``step`` of the same controller with ``solver_options={"direct": False}``
+(DAQP called through ``daqp.Model.update`` and ``.solve`` from Python).
 """
 
 from __future__ import annotations
@@ -104,10 +106,12 @@ def record_fig_4_13() -> dict[str, tuple[LinearMPC, list[Call]]]:
 
 def square_wave_calls(
     name: str, steps: int = 200, period: int = 25
-) -> tuple[LinearMPC, list[Call]]:
-    """A thesis loop in closed loop on its model, reference switching sign every ``period``."""
+) -> tuple[LinearMPC, LinearMPC, list[Call]]:
+    """A thesis loop in closed loop on its model, reference switching sign every ``period``;
+    its controller, the same calling DAQP through ``daqp.Model``, and the calls."""
     loop = thesis_loops()[name]
     mpc = LinearMPC(**loop.kwargs())
+    python = LinearMPC(**loop.kwargs(solver_options={"direct": False}))
     x, calls = loop.x0.copy(), []
     for k in range(steps):
         r = loop.r * (1.0 if (k // period) % 2 == 0 else -1.0)
@@ -115,7 +119,7 @@ def square_wave_calls(
         u0 = mpc.step(x, r, loop.d)
         x = loop.A @ x + loop.B @ u0 + (0.0 if loop.d is None else loop.d)
     mpc.reset()
-    return mpc, calls
+    return mpc, python, calls
 
 
 def per_call(fn: Callable, calls: list[Call]) -> np.ndarray:
@@ -130,9 +134,15 @@ def per_call(fn: Callable, calls: list[Call]) -> np.ndarray:
 
 
 def measure(
-    mpc: LinearMPC, calls: list[Call], repeats: int, n_cvxpy: int, active_only: bool
+    mpc: LinearMPC,
+    calls: list[Call],
+    repeats: int,
+    n_cvxpy: int,
+    active_only: bool,
+    python: LinearMPC | None = None,
 ) -> dict[str, float]:
-    """Median-of-medians per-call times of step, solve and CVXPY (over active ticks if asked)."""
+    """Median-of-medians per-call times of step, solve and CVXPY (over active ticks if asked)
+    and of ``python.step`` (the same controller calling DAQP through ``daqp.Model``)."""
     mpc.reset()
     active = np.zeros(len(calls), dtype=bool)
     vectors, u0, c_time = [], [], []
@@ -150,18 +160,21 @@ def measure(
     cvx(*vectors[sub[0]])  # compile once
     m = mpc.m
     span = np.where(np.isfinite(mpc.u_max - mpc.u_min), mpc.u_max - mpc.u_min, 1.0)
-    med: dict[str, list[float]] = {"step": [], "solve": [], "cvxpy": []}
+    med: dict[str, list[float]] = {"step": [], "solve": [], "cvxpy": [], "model": []}
     gap = 0.0
     for _ in range(repeats):
         mpc.reset()
         med["step"].append(np.median(per_call(mpc.step, calls)[pick]))
         mpc.reset()
         med["solve"].append(np.median(per_call(mpc.solve, calls)[pick]))
+        if python is not None:
+            python.reset()
+            med["model"].append(np.median(per_call(python.step, calls)[pick]))
         runs = [cvx(*vectors[i]) for i in sub]
         med["cvxpy"].append(np.median([t for t, _ in runs]))
         for (_, z), i in zip(runs, sub, strict=True):
             gap = max(gap, float(np.max(np.abs(z[:m] - u0[i]) / span)))
-    out = {k: statistics.median(v) * 1e6 for k, v in med.items()}
+    out = {k: statistics.median(v) * 1e6 if v else float("nan") for k, v in med.items()}
     out.update(qp=int(active.sum()), total=len(calls), gap=gap)
     out["daqp"] = float(np.median(c_time)) * 1e6 if c_time else float("nan")
     return out
@@ -191,14 +204,14 @@ def print_table(title: str, rows: dict[str, dict[str, float]], active_only: bool
     """One table: medians (µs) and ratios."""
     print(f"\n{title}")
     what = "timed ticks" if active_only else "QP ticks"
-    daqp = f" {'DAQP solve µs':>13s}" if active_only else ""
+    daqp = f" {'DAQP solve µs':>13s} {'via Model µs':>12s}" if active_only else ""
     print(
         f"{'loop':8s} {'N':>3s} {'nz':>4s} {what:>12s} {'step µs':>8s}{daqp} {'solve µs':>9s} "
         f"{'solve/step':>10s} {'CVXPY µs':>9s} {'CVXPY/step':>10s} {'CVXPY |Δu0|':>11s}"
     )
     for name, (mpc, res) in rows.items():
         count = f"{res['qp']}/{res['total']}"
-        daqp = f" {res['daqp']:13.1f}" if active_only else ""
+        daqp = f" {res['daqp']:13.1f} {res['model']:12.1f}" if active_only else ""
         print(
             f"{name:8s} {mpc.N:3d} {mpc.Nu * mpc.m:4d} {count:>12s} {res['step']:8.1f}{daqp} "
             f"{res['solve']:9.1f} {res['solve'] / res['step']:9.1f}× {res['cvxpy']:9.0f} "
@@ -230,8 +243,9 @@ def main() -> None:
 
     active = {}
     for name in ("x", "outer", "inner"):
-        mpc, calls = square_wave_calls(name)
-        active[name] = (mpc, measure(mpc, calls, args.repeats, args.cvxpy_states, True))
+        mpc, python, calls = square_wave_calls(name)
+        res = measure(mpc, calls, args.repeats, args.cvxpy_states, True, python)
+        active[name] = (mpc, res)
     print_table("Active-set path, square-wave reference (ticks calling DAQP)", active, True)
 
 
