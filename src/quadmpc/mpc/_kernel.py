@@ -76,9 +76,7 @@ def _call_void(typingctx, fn, a, b):
     def codegen(context, builder, signature, args):
         fn_addr, a_addr, b_addr = args
         ptr = ir.IntType(8).as_pointer()
-        fn_ptr = builder.inttoptr(
-            fn_addr, ir.FunctionType(ir.VoidType(), [ptr, ptr]).as_pointer()
-        )
+        fn_ptr = builder.inttoptr(fn_addr, ir.FunctionType(ir.VoidType(), [ptr, ptr]).as_pointer())
         builder.call(fn_ptr, [builder.inttoptr(a_addr, ptr), builder.inttoptr(b_addr, ptr)])
         return context.get_dummy_value()
 
@@ -118,7 +116,7 @@ _NF = len(Workspace.FLOATS)
 
 
 @numba.njit(cache=True)
-def _views(floats, ints):
+def _views(floats: np.ndarray, ints: np.ndarray) -> tuple[np.ndarray, ...]:
     """The segments of a :class:`Workspace`, in the order of its ``FLOATS`` and ``INTS``."""
     m, N, nz, nc, nb = ints[_NF + 1], ints[_NF + 2], ints[_NF + 3], ints[_NF + 4], ints[_NF + 5]
     f = ints[:_NF]
@@ -136,7 +134,7 @@ def _views(floats, ints):
 
 
 @numba.njit(cache=True)
-def _gather(v, x, r, d):
+def _gather(v: np.ndarray, x: np.ndarray, r: np.ndarray, d: np.ndarray | None) -> bool:
     """``v = [x; vec(r); vec(d); 1]``; ``False`` if an entry is not finite."""
     k = 0
     finite = True
@@ -158,7 +156,7 @@ def _gather(v, x, r, d):
 
 
 @numba.njit(cache=True)
-def _rows(Gt, v, out, start, stop):
+def _rows(Gt: np.ndarray, v: np.ndarray, out: np.ndarray, start: int, stop: int) -> None:
     """``out[start:stop] = G[start:stop] @ v[:len(Gt)]`` with ``Gt = Gᵀ``.
 
     Column sweeps over contiguous views with zero-based indices, which LLVM vectorises (an
@@ -177,7 +175,9 @@ def _rows(Gt, v, out, start, stop):
 
 
 @numba.njit(cache=True)
-def _bounds_of_row(i, m, nfree, first, lohi, out, nc):
+def _bounds_of_row(
+    i: int, m: int, nfree: int, first: np.ndarray, lohi: np.ndarray, out: np.ndarray, nc: int
+) -> tuple[float, float]:
     """Bounds of constraint row ``i`` of the QP (3.15): first bounds, fixed, or minus offset."""
     if i < m:
         return first[0, i], first[1, i]
@@ -189,7 +189,7 @@ def _bounds_of_row(i, m, nfree, first, lohi, out, nc):
 
 
 @numba.njit(cache=True)
-def _write_plan(z, plan, hold, lohi):
+def _write_plan(z: np.ndarray, plan: np.ndarray, hold: np.ndarray, lohi: np.ndarray) -> None:
     """``plan[k] = z[hold[k]]`` clipped to the input bounds (never an input beyond them)."""
     N, m = plan.shape
     for k in range(N):
@@ -199,7 +199,7 @@ def _write_plan(z, plan, hold, lohi):
 
 
 @numba.njit(cache=True)
-def _finish(floats, ints, k, qp):
+def _finish(floats: np.ndarray, ints: np.ndarray, k: int, qp: np.ndarray) -> float:
     """Clip the QP solution (in ``qp``) to its box, write plan ``k``, return the largest
     slack of a state/output bound row (each row's slack is written too)."""
     out, _, first, slack, lohi, _, plans, abt, hold = _views(floats, ints)
@@ -224,7 +224,20 @@ def _finish(floats, ints, k, qp):
 
 
 @numba.njit(cache=True)
-def solve(x, r, d, u_prev, has_prev, Gt, k, floats, ints, qp, daqp, force_qp):
+def solve(
+    x: np.ndarray,
+    r: np.ndarray,
+    d: np.ndarray | None,
+    u_prev: np.ndarray,
+    has_prev: bool,
+    Gt: np.ndarray,
+    k: int,
+    floats: np.ndarray,
+    ints: np.ndarray,
+    qp: np.ndarray,
+    daqp: np.ndarray,
+    force_qp: bool,
+) -> tuple[int, int, float]:
     """Advance one tick; see the module docstring. Returns ``(code, count, slack_max)``.
 
     Parameters
@@ -312,6 +325,6 @@ def solve(x, r, d, u_prev, has_prev, Gt, k, floats, ints, qp, daqp, force_qp):
 
 
 @numba.njit(cache=True)
-def finish(floats, ints, k, qp):
+def finish(floats: np.ndarray, ints: np.ndarray, k: int, qp: np.ndarray) -> float:
     """After ``PREPARED`` and a solve by the backend (solution in ``qp``): see :func:`_finish`."""
     return _finish(floats, ints, k, qp)

@@ -191,7 +191,8 @@ class LinearMPC:
     solver
         ``"daqp"`` (dense active set, default) or ``"osqp"``.
     solver_options
-        Keyword settings for the backend (e.g. ``{"iter_limit": 100}``).
+        Keyword settings for the backend (e.g. ``{"iter_limit": 100}``; for DAQP,
+        ``{"direct": False}`` calls it through ``daqp.Model`` instead of its C API).
     on_nonfinite
         ``"raise"`` (default): non-finite ``x``, ``r`` or ``d`` passed to :meth:`solve` raise
         :class:`~quadmpc.errors.NonFiniteError`; ``"fallback"``: use the fallback input.
@@ -201,7 +202,7 @@ class LinearMPC:
     ----------
     plan : numpy.ndarray or None
         The applied plan ``u_0 … u_{N-1}``, ``(N, m)``, of the latest :meth:`step` or
-        :meth:`solve`; a view of an internal buffer, valid until the next call.
+        :meth:`solve`; a read-only view of an internal buffer, valid until the next call.
     status : SolveStatus or None
         Outcome of the latest call.
     fallback : str or None
@@ -480,8 +481,11 @@ class LinearMPC:
         self._ws = ws
         self._first, self._slack_rows = ws.first, ws.slack
         self._no_prev = np.zeros(self.m)  # stands for an absent u_prev (not read)
-        self._plan_views = (ws.plans[0], ws.plans[1])
-        self._u0_views = (ws.plans[0, 0], ws.plans[1, 0])
+        # read-only views handed out (plan, u0); the kernel and the fallback write ws.plans
+        self._plan_views = tuple(ws.plans[k].view() for k in (0, 1))
+        self._u0_views = tuple(plan[0] for plan in self._plan_views)
+        for view in self._plan_views + self._u0_views:
+            view.flags.writeable = False
 
     def _input_map(self, r_ndim: int, d_ndim: int) -> _InputMap:
         """The fused map for ``r`` constant (ndim 1) or a sequence (2), ``d`` absent (0),
@@ -589,8 +593,8 @@ class LinearMPC:
         Returns
         -------
         numpy.ndarray
-            ``u_0`` ``(m,)``, within the input and first-step rate bounds: a view of
-            :attr:`plan`, valid until the next call. The outcome is in :attr:`plan`,
+            ``u_0`` ``(m,)``, within the input and first-step rate bounds: a read-only view
+            of :attr:`plan`, valid until the next call. The outcome is in :attr:`plan`,
             :attr:`status`, :attr:`fallback`, :attr:`iterations` and :attr:`slack_max`.
         """
         if u_prev is None:
@@ -774,7 +778,7 @@ class LinearMPC:
         """
         self.fallback_count += 1
         lo0, up0 = self._first
-        plan = self._plan_views[k]
+        plan = self._ws.plans[k]
         shifted = False
         if self.plan is not None and self._plan_age < self.N - 1:
             plan[:-1], plan[-1] = self.plan[1:], self.plan[-1]
