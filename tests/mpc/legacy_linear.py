@@ -5,7 +5,6 @@ Test oracle only: ``tests/mpc/test_fast_path.py`` checks that today's :class:`Li
 except to keep it importable; it is not part of the package.
 """
 
-
 from __future__ import annotations
 
 import time

@@ -701,7 +701,9 @@ class LinearMPC:
         """Solve the QP the kernel prepared with the backend's :meth:`solve`, then finish."""
         nz, nc = self._H.shape[0], self._lohi0.shape[1]
         vectors = self._qpvec
-        res = self._backend.solve(vectors[:nz], vectors[nz + nc : nz + 2 * nc], vectors[nz:nz + nc])
+        res = self._backend.solve(
+            vectors[:nz], vectors[nz + nc : nz + 2 * nc], vectors[nz : nz + nc]
+        )
         status = res.status
         if status is SolveStatus.OPTIMAL and not np.isfinite(res.z).all():
             status = SolveStatus.SOLVER_ERROR
@@ -813,9 +815,7 @@ class LinearMPC:
         )
         return np.clip(mid, self.u_min, self.u_max)
 
-    def _record(
-        self, x: np.ndarray, r: np.ndarray, d: np.ndarray | None, t0: float
-    ) -> MPCSolution:
+    def _record(self, x: np.ndarray, r: np.ndarray, d: np.ndarray | None, t0: float) -> MPCSolution:
         """The latest call's outcome with its predictions, cost (3.8) and slack."""
         n, N, nz = self.n, self.N, self._H.shape[0]
         plan = self.plan.copy()
