@@ -103,12 +103,16 @@ def test_thesis_channels_only_leave_xy_offset():
 
 
 def test_circle_in_wind_all_axes_eso_halves_rmse(preset_runs):
-    base = preset_runs["thesis-fig-4.13"]
+    # With preview: without it the loops' lag dominates the RMSE (docs/conformance.md
+    # measures the wind's share against the calm flight instead).
+    base = preset_runs["thesis-fig-4.13-preview"]
     none = quadmpc.simulate_scenario(
-        quadmpc.load_scenario("thesis-fig-4.13", {"controller.estimator.kind": "none"})
+        quadmpc.load_scenario("thesis-fig-4.13-preview", {"controller.estimator.kind": "none"})
     )
     all_axes = quadmpc.simulate_scenario(
-        quadmpc.load_scenario("thesis-fig-4.13", {"controller.estimator.channels": ALL_AXES})
+        quadmpc.load_scenario(
+            "thesis-fig-4.13-preview", {"controller.estimator.channels": ALL_AXES}
+        )
     )
     rmse = {
         "none": none.metrics["rmse_position"],

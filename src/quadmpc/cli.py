@@ -377,9 +377,10 @@ def list_command() -> None:
     """
     with _user_errors():
         presets = list_scenarios()
+    width = max((len(s["name"]) for s in presets), default=0)
     for s in presets:
         figure = f"Fig. {s['figure']}" if s["figure"] else "-"
-        typer.echo(f"{s['name']:<20} {figure:<14} {s['description']}")
+        typer.echo(f"{s['name']:<{width}} {figure:<14} {s['description']}")
 
 
 @app.command()

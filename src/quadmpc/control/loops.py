@@ -77,8 +77,9 @@ def check_loop(name: str, settings: LoopSettings, quad: Quadrotor) -> None:
     """Check a loop's settings against its model and the vehicle, without building it.
 
     Bound names must be states or inputs of the loop's model, rate bounds inputs; every
-    virtual input (a state commanded to an inner loop) must be bounded; ``Q``/``R`` lists
-    must have one weight per output / input; input bounds must overlap the vehicle's limits.
+    virtual input (a state commanded to an inner loop) must have an explicit bound (possibly
+    infinite); ``Q``/``R`` lists must have one weight per output / input; input bounds must
+    overlap the vehicle's limits.
 
     Raises
     ------
@@ -103,7 +104,8 @@ def check_loop(name: str, settings: LoopSettings, quad: Quadrotor) -> None:
         if key in STATE_NAMES and key not in settings.bounds:
             raise ParameterError(
                 f"{where}.bounds.{key}: required — {key} is a virtual input "
-                "(a command to an inner loop) and has no physical limit"
+                "(a command to an inner loop) and has no physical limit; "
+                "[-.inf, .inf] leaves it free"
             )
     for wname, weights, count in (
         ("Q", settings.Q, len(LOOP_OUTPUTS[name])),

@@ -35,6 +35,7 @@ _DEG = math.pi / 180.0
 _TILT = (-10 * _DEG, 10 * _DEG)  # Tables 3.1–3.3
 _TILT_RATE = (-15 * _DEG, 15 * _DEG)  # Table 3.3 (erratum 4 of docs/conventions.md)
 _YAW_RATE = (-60 * _DEG, 60 * _DEG)
+_FREE = (-math.inf, math.inf)  # an explicitly unbounded virtual input
 
 
 def _number(value: object, name: str, *, low: float = 0.0, strict: bool = True) -> float:
@@ -71,6 +72,8 @@ def _bound_map(value: object, name: str, *, rate: bool) -> Mapping[str, tuple[fl
             raise ParameterError(f"{where}: expected two numbers, got {pair!r}")
         if lo > hi:
             raise ParameterError(f"{where}: lower {lo} > upper {hi}")
+        if lo == math.inf or hi == -math.inf:
+            raise ParameterError(f"{where}: only -inf below and +inf above mean no bound")
         if rate and (lo > 0 or hi < 0):
             raise ParameterError(
                 f"{where}: need lower <= 0 <= upper (holding the input must be allowed), "
@@ -98,7 +101,8 @@ class LoopSettings:
     bounds : mapping of name to (lower, upper)
         Bounds by state or input name of the loop's model (rad for angles). Inputs left out
         get the vehicle's physical limits; virtual inputs (a state commanded to an inner
-        loop, e.g. θ of the x loop) must be bounded.
+        loop, e.g. θ of the x loop) have none and must be given a bound explicitly —
+        ``(-inf, inf)`` leaves one free, as Table 3.1 leaves the cascade's ż command.
     rate_bounds : mapping of input name to (lower, upper)
         Bounds on the input change per sample (3.2); must contain 0.
     soft : bool
@@ -297,7 +301,13 @@ class ControllerSettings:
 
     @classmethod
     def thesis(cls, architecture: Architecture = "siso", **changes: Any) -> ControllerSettings:
-        """The thesis' controller for ``architecture``, with some fields changed.
+        """The thesis' loops for ``architecture`` (:func:`thesis_loops`), some fields changed.
+
+        The loops are the thesis' exactly (weights, horizons, sample times, Tables 3.1–3.3).
+        The controller-level fields keep this class's defaults, which are this project's
+        and shared by every scenario: in particular ``preview=True``, where the thesis' MPC
+        holds r(t) over the horizon (3.3). ``preview=False`` gives the thesis' formulation,
+        which is what the ``thesis-fig-*`` presets set (docs/conventions.md, "Departures").
 
         ``estimator`` may be given as a kind (``"eso"``) and ``channels`` directly, e.g.
         ``ControllerSettings.thesis("siso", estimator="eso", channels=CHANNELS)``; ``loops``
@@ -347,6 +357,10 @@ def thesis_loops(architecture: Architecture = "siso") -> dict[str, LoopSettings]
     Q = 1000, R = 0.01; ψ Q = 10, R = 0.1; z Q = 500, R = 0.01 (erratum 6), Ts = 0.1 s,
     N = 10. Scheme 1 (``cascade``): outer Ts = 0.3 s, N = 30, Q = diag(1, 1, 50),
     R = 100·I; inner Ts = 0.1 s, N = 10, Q = diag(50, 150, 150, 0.01), R = 0.1·I.
+
+    The bounds are the tables' rows and nothing else: the cascade outer loop's ż command,
+    which Table 3.1 does not bound, is explicitly free. Inputs the tables bound by the
+    vehicle (U1 … U4 of Table 3.3, U2 of Table 3.2) get its physical limits in the loop.
     """
     if architecture == "siso":
         outer = {"Ts": 0.3, "N": 30, "Q": 10.0, "R": 1000.0}
@@ -374,7 +388,7 @@ def thesis_loops(architecture: Architecture = "siso") -> dict[str, LoopSettings]
                     "z": (-1, 4),
                     "theta": _TILT,
                     "phi": _TILT,
-                    "vz": (-1, 1),
+                    "vz": _FREE,  # Table 3.1 has no ż row
                 },
             ),
             "inner": LoopSettings(

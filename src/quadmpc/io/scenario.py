@@ -100,6 +100,9 @@ def _quantity(value: Any) -> Any:
 
 
 Quantity = Annotated[float, BeforeValidator(_quantity), Field(allow_inf_nan=False)]
+#: A bound: a quantity, or ±infinity (``.inf`` in YAML, ``inf`` in TOML) for none on that
+#: side; NaN is refused where the pair is checked (:class:`~quadmpc.control.LoopSettings`).
+Bound = Annotated[float, BeforeValidator(_quantity)]  # floats allow ±inf by default
 PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 
 
@@ -191,8 +194,9 @@ class LoopConfig(_Model):
     Nu: int | None = None
     Q: float | list[float]
     R: float | list[float]
-    bounds: dict[str, tuple[Quantity, Quantity]] = Field(default_factory=dict)
-    """Bounds by state or input name; inputs left out get the vehicle's physical limits."""
+    bounds: dict[str, tuple[Bound, Bound]] = Field(default_factory=dict)
+    """Bounds by state or input name; inputs left out get the vehicle's physical limits;
+    ``[-.inf, .inf]`` leaves a virtual input free (the cascade's ż, Table 3.1)."""
     rate_bounds: dict[str, tuple[Quantity, Quantity]] = Field(default_factory=dict)
     """Bounds on the input change per sample (3.2), by input name."""
     soft: bool = True
@@ -577,8 +581,9 @@ def list_scenarios() -> list[dict[str, str]]:
     """The preset scenarios: name, figure and description of each, in natural name order."""
     out = []
 
-    def natural(entry: Any) -> list[Any]:  # thesis-fig-3.6 before thesis-fig-3.10
-        return [int(p) if p.isdigit() else p for p in re.split(r"(\d+)", entry.name)]
+    def natural(entry: Any) -> list[Any]:  # thesis-fig-3.6, -3.6-preview, -3.10
+        stem = entry.name.rsplit(".", 1)[0]
+        return [int(p) if p.isdigit() else p for p in re.split(r"(\d+)", stem)]
 
     for entry in sorted(_preset_dir().iterdir(), key=natural):
         if entry.name.endswith((".yaml", ".toml")):

@@ -6,6 +6,7 @@ seed: 1
 vehicle: {preset: thesis}
 controller:
   architecture: siso
+  preview: false  # the thesis' MPC holds r(t) over its horizon (docs/conventions.md)
   estimator: {kind: luenberger}
 reference: {kind: circle, center: [0.0, 0.0, 1.0], radius: 1.5, period: 20.0, climb_time: 5.0, entry_time: 5.0}
 disturbances:

@@ -6,5 +6,6 @@ seed: 1
 vehicle: {preset: thesis}
 controller:
   architecture: cascade
+  preview: false  # the thesis' MPC holds r(t) over its horizon (docs/conventions.md)
   estimator: {kind: none}
 reference: {kind: pseudo-sine}

@@ -6,6 +6,7 @@ seed: 1
 vehicle: {preset: thesis}
 controller:
   architecture: siso
+  preview: false  # the thesis' MPC holds r(t) over its horizon (docs/conventions.md)
   estimator: {kind: eso}
 reference: {kind: pseudo-sine}
 disturbances:
