@@ -1,4 +1,4 @@
-"""The ``quadmpc`` command line: list, run, compare, campaign, show and info.
+"""The ``quadmpc`` command line: list, run, compare, campaign, show, conformance and info.
 
 Every command validates its whole input before it writes anything: a bad scenario file, an
 unknown or mistyped field, an out-of-range value, an override to a path the schema does not
@@ -50,6 +50,7 @@ from quadmpc.io.campaign import (
     summarize,
 )
 from quadmpc.io.campaign import RUNS_DIR as RUNS_SUBDIR
+from quadmpc.io.conformance import build_report, render
 from quadmpc.io.files import (
     METRICS_FILE,
     inside,
@@ -59,6 +60,7 @@ from quadmpc.io.files import (
     save_result,
     write_failure,
     write_json,
+    write_text,
 )
 from quadmpc.io.scenario import (
     NAME_PATTERN,
@@ -639,6 +641,48 @@ def show(
         figures = first.figures() if "" in results else type(first).overlay(results)
         save_figures(figures, folder)
     _present(results, records, as_json=as_json, patterns=metric)
+
+
+@app.command()
+def conformance(
+    out: Annotated[Path, typer.Option("--out", "-o", help="The Markdown page to write.")] = Path(
+        "docs/conformance.md"
+    ),
+    duration_scale: Annotated[
+        float,
+        typer.Option(
+            "--duration-scale",
+            help="Factor (> 0) on every flight's duration (short flights for a quick check).",
+        ),
+    ] = 1.0,
+    seed: Annotated[
+        int | None,
+        typer.Option("--seed", min=0, help="Seed of every run \\[default: each preset's own]."),
+    ] = None,
+) -> None:
+    """Check every simulated thesis figure against what the thesis states; write the page.
+
+    Flies the thesis presets, the variants their statements need and the companion presets,
+    computes each statement's verdict by the page's rules and writes the Markdown page
+    (byte for byte the same for the same seed). Prints each figure's verdict.
+
+    Example: quadmpc conformance --out docs/conformance.md
+    """
+    with _user_errors():
+        if out.is_dir():
+            raise ConfigError(f"--out {out}: is a folder; give the page's file name")
+        _check_writable(out.parent)
+        report = build_report(
+            seed=seed,
+            duration_scale=duration_scale,
+            progress=lambda label: typer.echo(f"flying {label}", err=True),
+        )
+        text = render(report)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        path = write_text(out.parent, out.name, text)
+    for finding in report.figures:
+        typer.echo(f"Fig. {finding.spec.figure:<5} {finding.verdict:<25} {finding.thesis.preset}")
+    typer.echo(f"wrote {path}", err=True)
 
 
 @app.command()
