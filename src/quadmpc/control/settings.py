@@ -325,7 +325,8 @@ class ControllerSettings:
     yaw_compensation : bool
         Rotate the outer loops' tilt commands by the current yaw (exact at any heading).
     preview : bool
-        Give the loops the trajectory over their horizon; false holds r(t) over it.
+        Give the loops the trajectory over their horizon (this project's option, the
+        default); false holds r(t) over it, as the thesis does.
     mixer : {"clip", "priority"}
         How body inputs beyond the rotors' range are mixed (SISO scheme): ``clip`` clips
         each rotor; ``priority`` gives up yaw torque first, then roll/pitch torque.
@@ -392,8 +393,8 @@ class ControllerSettings:
         The loops are the thesis' exactly (weights, horizons, sample times, Tables 3.1–3.3).
         The controller-level fields keep this class's defaults, which are this project's
         and shared by every scenario: in particular ``preview=True``, where the thesis' MPC
-        holds r(t) over the horizon (3.3). ``preview=False`` gives the thesis' formulation,
-        which is what the ``thesis-fig-*`` presets set (docs/conventions.md, "Departures").
+        holds r(t) over its horizon. ``preview=False`` gives the thesis' formulation, which
+        is what the ``thesis-fig-*`` presets set (docs/conventions.md, "Options").
 
         ``estimator`` may be given as a kind (``"eso"``) and ``channels`` directly, e.g.
         ``ControllerSettings.thesis("siso", estimator="eso", channels=CHANNELS)``; ``loops``

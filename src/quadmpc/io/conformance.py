@@ -39,7 +39,7 @@ from quadmpc.control import (
     thesis_loops,
 )
 from quadmpc.control.loops import MPCLoop
-from quadmpc.errors import ConfigError
+from quadmpc.errors import ConfigError, ParameterError
 from quadmpc.estimation import thesis_quadrotor_esos
 from quadmpc.io.scenario import QuadrotorScenario, Scenario, list_scenarios, load_scenario
 from quadmpc.model import DISTURBANCE_NAMES
@@ -165,6 +165,7 @@ _VARIANTS: Mapping[str, Mapping[str, Any]] = {
 }
 """The variants of a preset the checks fly (combinable): without wind, without the
 estimator, with all six axes estimated."""
+_ESTIMATORS = {"eso": "ESOs", "luenberger": "Luenberger observers"}
 STEP_PAIR = ("thesis-fig-3.6", "thesis-fig-3.9")
 """The step presets of scheme 1 and scheme 2, whose overshoots rule O compares."""
 
@@ -181,8 +182,8 @@ class Runs:
     seed
         Seed of every run; ``None`` keeps each preset's own.
     duration_scale
-        Factor on every flight's duration (the LADRC experiments keep theirs: their step
-        times are part of the statements).
+        Factor on every flight's duration, rounded to whole plant steps (the LADRC
+        experiments keep theirs: their step times are part of the statements).
     progress
         Called with the run's label before each new run.
     """
@@ -210,8 +211,9 @@ class Runs:
             overrides.update(_VARIANTS[variant])
         if self.seed is not None:
             overrides["seed"] = self.seed
-        if isinstance(scenario, QuadrotorScenario):
-            overrides["duration"] = scenario.duration * self.duration_scale
+        if isinstance(scenario, QuadrotorScenario):  # whole plant steps, at least one
+            steps = max(1, round(scenario.duration * self.duration_scale / scenario.plant.dt))
+            overrides["duration"] = steps * scenario.plant.dt
         return load_scenario(preset, overrides) if overrides else scenario
 
     def get(self, preset: str, *variants: str) -> Any:
@@ -302,14 +304,16 @@ def loop_law(loop: MPCLoop, *, step: float = 1e-4) -> LoopLaw:
 
     Raises
     ------
-    ConfigError
+    ParameterError
         If the loop's model carries states beyond its subsystem's (rotor lag), or a probe
         met an active bound.
     """
     model, mpc = loop.model, loop.mpc
     n, p = len(model.states), len(loop.outputs)
     if mpc.n != n:
-        raise ConfigError(f"loop {loop.name}: the analysis needs a model without rotor-lag states")
+        raise ParameterError(
+            f"loop {loop.name}: the analysis needs a model without rotor-lag states"
+        )
     x0, d = model.x_trim, model.cd
     r0 = mpc.C @ x0
 
@@ -317,7 +321,7 @@ def loop_law(loop: MPCLoop, *, step: float = 1e-4) -> LoopLaw:
         mpc.reset()
         sol = mpc.solve(x, r, d)
         if sol.status is not SolveStatus.OPTIMAL or sol.iterations or sol.fallback:
-            raise ConfigError(f"loop {loop.name}: a bound is active at the trim point")
+            raise ParameterError(f"loop {loop.name}: a bound is active about the trim point")
         return sol.u0
 
     u0 = first_input(x0, r0)
@@ -370,10 +374,10 @@ def reference_sinusoids(reference: Mapping[str, Any]) -> dict[str, tuple[float, 
 
 # -- measurements ----------------------------------------------------------------------------
 def _g(value: float, digits: int = 3) -> str:
-    """A number to ``digits`` significant digits; ∞ for infinity."""
+    """A number to ``digits`` significant digits (whole from 1000 on); ∞ for infinity."""
     if math.isinf(value):
         return "∞" if value > 0 else "-∞"
-    return f"{value:.{digits}g}"
+    return f"{value:.0f}" if abs(value) >= 10**digits else f"{value:.{digits}g}"
 
 
 def _excursion(signal: np.ndarray) -> float:
@@ -382,14 +386,22 @@ def _excursion(signal: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.sum(np.reshape(dev, (len(signal), -1)) ** 2, axis=1))))
 
 
+def _ratio(part: float, whole: float) -> float:
+    """``part / whole``; against a reference that does not move, 0 or ∞."""
+    if whole > 0.0:
+        return part / whole
+    return math.inf if part > 0.0 else 0.0
+
+
 def _channel(result: SimResult, channel: str) -> tuple[np.ndarray, np.ndarray]:
-    """A channel's output and reference (yaw error wrapped)."""
+    """A channel's output and its reference."""
     y = result.x[:, _CHANNEL_INDEX[channel]]
     r = result.ref_yaw if channel == "psi" else result.ref_pos[:, _CHANNEL_INDEX[channel]]
     return y, r
 
 
 def _error(result: SimResult, channel: str) -> np.ndarray:
+    """A channel's tracking error (the yaw error wrapped to (−π, π])."""
     y, r = _channel(result, channel)
     return np.angle(np.exp(1j * (y - r))) if channel == "psi" else y - r
 
@@ -511,33 +523,60 @@ def _largest_overshoot(metrics: Mapping[str, Any]) -> tuple[float, str]:
     return float(metrics[f"overshoot_pct_{ax}"]), ax
 
 
+@dataclass(frozen=True)
+class StepOrder:
+    """Rule O's numbers for one pair of step presets: (overshoot %, axis, settling s) each."""
+
+    presets: tuple[str, str]
+    scheme1: tuple[float, str, float]
+    scheme2: tuple[float, str, float]
+
+    @property
+    def holds(self) -> bool:
+        """The thesis' ordering: scheme 1 overshoots more than scheme 2, which overshoots."""
+        return self.scheme1[0] > self.scheme2[0] > 0.0
+
+
+def _step(ctx: Context, preset: str) -> tuple[float, str, float]:
+    m = ctx.flight(preset).metrics
+    overshoot, axis = _largest_overshoot(m)
+    return overshoot, axis, float(m.get(f"settling_time_{axis}", math.inf))
+
+
+def step_order(ctx: Context, suffix: str = "") -> StepOrder:
+    """Rule O's numbers for the step presets (with a companion suffix, its companions)."""
+    one, two = (b + suffix for b in STEP_PAIR)
+    return StepOrder((one, two), _step(ctx, one), _step(ctx, two))
+
+
 def overshoot_order(statement: str) -> Check:
     """Rule O: scheme 1's largest overshoot above scheme 2's, both above zero."""
 
     def check(ctx: Context, preset: str) -> Claim:
         suffix = next((preset[len(b) :] for b in STEP_PAIR if preset.startswith(b)), "")
-        one, two = (_largest_overshoot(ctx.flight(b + suffix).metrics) for b in STEP_PAIR)
+        order = step_order(ctx, suffix)
+        (o1, a1, _), (o2, a2, _) = order.scheme1, order.scheme2
         measured = (
-            f"largest overshoot: scheme 1 (`{STEP_PAIR[0]}{suffix}`) {_g(one[0])} % ({one[1]}), "
-            f"scheme 2 (`{STEP_PAIR[1]}{suffix}`) {_g(two[0])} % ({two[1]})"
+            f"largest overshoot: scheme 1 (`{order.presets[0]}`) {_g(o1)} % ({a1}), "
+            f"scheme 2 (`{order.presets[1]}`) {_g(o2)} % ({a2})"
         )
-        ok = one[0] > two[0] > 0.0
-        cause = (
-            ""
-            if ok
-            else (
+        cause = ""
+        if not order.holds:
+            cause = (
                 "scheme 2 does not overshoot"
-                if two[0] <= 0.0
-                else f"scheme 1 overshoots {_g(two[0] - one[0])} points less than scheme 2"
+                if o2 <= 0.0
+                else f"scheme 1 overshoots {_g(o2 - o1)} points less than scheme 2"
             )
-        )
-        return Claim(statement, "O", measured, _verdict(ok), cause)
+        return Claim(statement, "O", measured, _verdict(order.holds), cause)
 
     return check
 
 
-def _weight(value: float | tuple[float, ...], index: int) -> float:
-    return value[index] if isinstance(value, tuple) else value
+def _weights(value: float | tuple[float, ...]) -> str:
+    """A loop weight as the thesis writes it: a number, or diag(…) for one per output."""
+    if isinstance(value, tuple):
+        return "diag(" + ", ".join(_g(v) for v in value) + ")"
+    return _g(value)
 
 
 def _channel_causes(ctx: Context, preset: str, result: SimResult) -> tuple[str, ...]:
@@ -565,10 +604,10 @@ def _channel_causes(ctx: Context, preset: str, result: SimResult) -> tuple[str, 
             else ""
         )
         unit, scale = ("°", 180.0 / math.pi) if ch == "psi" else (" m", 1.0)
-        q = _weight(loop.settings.Q, loop.outputs.index(ch))
         out.append(
-            f"{ch}, tracked by the {loop.name} loop (Q = {_g(q)} on {ch}, R = "
-            f"{_g(_weight(loop.settings.R, 0))}): closed-loop mode ζ = {_g(mode.zeta)} at "
+            f"{ch}, tracked by the {loop.name} loop (Q = {_weights(loop.settings.Q)} on "
+            f"{', '.join(loop.outputs)}, R = {_weights(loop.settings.R)}): closed-loop mode "
+            f"ζ = {_g(mode.zeta)} at "
             f"ω_n = {_g(mode.omega_n)} rad/s (envelope time constant {_g(mode.envelope)} s); "
             f"at the reference's {_g(omega)} rad/s its gain is {_g(abs(T))} and its phase "
             f"{_g(math.degrees(np.angle(T)))}° (a lag of {_g(-np.angle(T) / omega)} s): a "
@@ -584,7 +623,7 @@ def tracking(statement: str, *, calm: bool = False) -> Check:
     def check(ctx: Context, preset: str) -> Claim:
         result = ctx.flight(preset, "calm") if calm else ctx.flight(preset)
         m = result.metrics
-        ratios = {"position": m["rmse_position"] / _excursion(result.ref_pos)}
+        ratios = {"position": _ratio(m["rmse_position"], _excursion(result.ref_pos))}
         texts = [
             f"position error {_g(m['rmse_position'])} m RMS, {_g(100 * ratios['position'])} % "
             f"of the reference's {_g(_excursion(result.ref_pos))} m RMS excursion"
@@ -624,7 +663,7 @@ def wind(statement: str, *, harmful: bool) -> Check:
         result = ctx.flight(preset)
         dev, horizontal = ctx.wind_effect(preset)
         excursion = _excursion(result.ref_pos)
-        ratio = dev / excursion
+        ratio = _ratio(dev, excursion)
         texts = [
             f"the wind moves the flight {_g(dev)} m RMS from the same flight without wind, "
             f"{_g(100 * ratio)} % of the reference's {_g(excursion)} m RMS excursion"
@@ -634,8 +673,8 @@ def wind(statement: str, *, harmful: bool) -> Check:
         if estimator.kind != "none":
             none, _ = ctx.wind_effect(preset, "none")
             texts.append(
-                f"without the estimator {_g(none)} m: the {estimator.kind} estimator on "
-                f"{', '.join(estimator.channels)} {_change(none, dev)}"
+                f"without the estimator {_g(none)} m: estimating {', '.join(estimator.channels)} "
+                f"with {_ESTIMATORS[estimator.kind]} {_change(none, dev)}"
             )
             if set(estimator.channels) != set(CHANNELS):
                 six, _ = ctx.wind_effect(preset, "six")
@@ -1031,20 +1070,6 @@ class FigureFinding:
 
 
 @dataclass(frozen=True)
-class StepOrder:
-    """Rule O's numbers for one pair of step presets: (overshoot %, axis, settling s) each."""
-
-    presets: tuple[str, str]
-    scheme1: tuple[float, str, float]
-    scheme2: tuple[float, str, float]
-
-    @property
-    def holds(self) -> bool:
-        """The thesis' ordering: scheme 1 overshoots more than scheme 2, which overshoots."""
-        return self.scheme1[0] > self.scheme2[0] > 0.0
-
-
-@dataclass(frozen=True)
 class Report:
     """Everything the page shows."""
 
@@ -1087,8 +1112,7 @@ def formulation(scenario: Scenario) -> str:
         else "no reference preview (r(t) held over the horizon, as the thesis)",
         "no estimator"
         if est.kind == "none"
-        else f"{'ESOs' if est.kind == 'eso' else 'Luenberger observers'} on "
-        f"{', '.join(est.channels)}",
+        else f"{_ESTIMATORS[est.kind]} on {', '.join(est.channels)}",
     ]
     if scenario.disturbances:
         parts.append("disturbances: " + ", ".join(d["kind"] for d in scenario.disturbances))
@@ -1102,12 +1126,6 @@ def _evaluate(ctx: Context, spec: FigureSpec, preset: str) -> Evaluation:
         tuple(check(ctx, preset) for check in spec.checks),
         tuple(spec.extra(ctx, preset)) if spec.extra else (),
     )
-
-
-def _step(ctx: Context, preset: str) -> tuple[float, str, float]:
-    m = ctx.flight(preset).metrics
-    overshoot, axis = _largest_overshoot(m)
-    return overshoot, axis, float(m.get(f"settling_time_{axis}", math.inf))
 
 
 def build_report(
@@ -1142,13 +1160,7 @@ def build_report(
     suffixes = [""] + [f"-{sfx}" for sfx in COMPANIONS]
     names = {s["name"] for s in list_scenarios()}
     orders = tuple(
-        StepOrder(
-            (STEP_PAIR[0] + sfx, STEP_PAIR[1] + sfx),
-            _step(ctx, STEP_PAIR[0] + sfx),
-            _step(ctx, STEP_PAIR[1] + sfx),
-        )
-        for sfx in suffixes
-        if all(p + sfx in names for p in STEP_PAIR)
+        step_order(ctx, sfx) for sfx in suffixes if all(p + sfx in names for p in STEP_PAIR)
     )
     return Report(figures, orders, tuple(sorted(runs.seeds)), seed, duration_scale)
 

@@ -301,7 +301,8 @@ class ControllerConfig(_Model):
     yaw_compensation: bool = True
     """Rotate the outer loops' tilt commands by the current yaw (exact at any heading)."""
     preview: bool = True
-    """Give the loops the trajectory over their horizon; false holds r(t) over it."""
+    """Give the loops the trajectory over their horizon (this project's option); false
+    holds r(t) over it, as the thesis does (the ``thesis-fig-*`` presets)."""
     mixer: Literal["clip", "priority"] = "clip"
     """How body inputs beyond the rotors' range are mixed (SISO scheme): ``clip`` clips
     each rotor (the thesis' saturation); ``priority`` gives up yaw torque first, then
