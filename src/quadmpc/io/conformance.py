@@ -1255,7 +1255,8 @@ def render(report: Report) -> str:
         out.append(f"- {label}: {_order_text(order)}.")
     for f in report.figures:
         out += ["", f"## Fig. {f.spec.figure} — {f.spec.title}", ""]
-        out.append(f"Preset `{f.thesis.preset}`: {f.thesis.formulation}. **{f.verdict}**.")
+        out.append(f"Preset `{f.thesis.preset}`: {f.thesis.formulation}.")
+        out += ["", f"Verdict: **{f.verdict}**."]
         out.append("")
         for quote in f.spec.quotes:
             out += [f"> {quote.text} ({quote.section})", ""]
@@ -1267,7 +1268,7 @@ def render(report: Report) -> str:
         for comp in f.companions:
             out += [
                 "",
-                f"Companion `{comp.preset}` ({comp.formulation}): **{comp.verdict}**.",
+                f"Companion `{comp.preset}` ({comp.formulation}). Verdict: **{comp.verdict}**.",
                 "",
             ]
             out += [line for c in comp.claims for line in _claim_lines(c) if line.startswith("-")]
