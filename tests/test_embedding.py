@@ -20,7 +20,8 @@ def _circle(**kw):
 
 
 def test_object_level_simulation_equals_the_scenario_it_mirrors():
-    settings = ControllerSettings.thesis("siso", estimator="eso", channels=CHANNELS)
+    # The thesis preset flies the thesis' formulation: no reference preview.
+    settings = ControllerSettings.thesis("siso", estimator="eso", channels=CHANNELS, preview=False)
     controller = build_controller(THESIS, settings)
     assert isinstance(controller, Controller)
     result = simulate(

@@ -258,7 +258,7 @@ def test_step_at_time_zero_starts_from_start():
 
 def test_without_preview_the_loops_hold_the_current_reference():
     with_preview = quadmpc.simulate_scenario(
-        quadmpc.load_scenario("thesis-fig-3.9", {"duration": 1.0})
+        quadmpc.load_scenario("thesis-fig-3.9", {"duration": 1.0, "controller.preview": True})
     )
     held = quadmpc.simulate_scenario(
         quadmpc.load_scenario("thesis-fig-3.9", {"duration": 1.0, "controller.preview": False})
@@ -365,15 +365,17 @@ def test_lqr_law_is_the_dare_gain():
 
 
 def test_lqr_baseline_flies_the_step_with_more_overshoot(preset_runs):
-    loops = ["x", "y", "theta", "phi", "psi", "z"]
-    sc = quadmpc.load_scenario(
-        "thesis-fig-3.9", {f"controller.loops.{n}.law": "lqr" for n in loops}
-    )
-    r = quadmpc.simulate_scenario(sc)
+    # With preview (the LQR loops then see the reference one step ahead); without it the
+    # LQR loops overshoot less but leave the climb-rate bound the MPC respects.
+    lqr = {f"controller.loops.{n}.law": "lqr" for n in ["x", "y", "theta", "phi", "psi", "z"]}
+    r = quadmpc.simulate_scenario(quadmpc.load_scenario("thesis-fig-3.9-preview", lqr))
     assert r.termination is Termination.COMPLETED
     assert np.all(np.abs(r.x[-1, 0:3] - 1.0) < 0.01)
-    mpc = preset_runs["thesis-fig-3.9"].metrics
+    mpc = preset_runs["thesis-fig-3.9-preview"].metrics
     assert r.metrics["overshoot_pct_x"] > mpc["overshoot_pct_x"]
+    held = quadmpc.simulate_scenario(quadmpc.load_scenario("thesis-fig-3.9", lqr))
+    assert np.max(np.abs(held.x[:, 5])) > 1.0
+    assert preset_runs["thesis-fig-3.9"].metrics["violation_z_vz"] == 0.0
 
 
 def test_dare_terminal_weight_damps_the_thesis_yaw_loop():

@@ -652,6 +652,8 @@ def tracking(statement: str, *, calm: bool = False) -> Check:
 
 def _change(before: float, after: float) -> str:
     """``removes N % of it`` (or ``adds N % to it``): from ``before`` to ``after``."""
+    if before == 0.0:
+        return "leaves it at 0" if after == 0.0 else f"adds {_g(after)} m to none"
     share = 100 * (1 - after / before)
     return f"removes {_g(share)} % of it" if share >= 0 else f"adds {_g(-share)} % to it"
 
