@@ -201,7 +201,7 @@ def test_controller_called_too_rarely_is_refused_or_counts_skipped_ticks():
     x[0:3] = ref.initial_position
     ctrl.reset(x, 0.0)
     ctrl.update(0.0, x, ref)
-    with pytest.raises(TimingError, match=r"ESO bank \(period 0.01 s\) was due at t = 0.01"):
+    with pytest.raises(TimingError, match=r"eso estimator \(period 0.01 s\) was due at t = 0.01"):
         ctrl.update(0.1, x, ref)  # every 0.1 s, while the ESOs want 0.01 s
     lenient = quadmpc.build_controller(
         sc.vehicle.params(), sc.controller.settings().replace(timing="lenient")
@@ -359,8 +359,8 @@ def test_lqr_law_is_the_dare_gain():
     K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
     x = np.zeros(12)
     x[7], x[10] = 0.01, -0.02  # small: the torque stays inside ±5.6 N·m
-    sol = loop.solve(0.0, x, np.array([[0.0]]), np.zeros(2))
-    np.testing.assert_allclose(sol.u0, -K @ x[[7, 10]], rtol=1e-9)
+    u0 = loop.solve(0.0, x, np.array([[0.0]]), np.zeros(2))
+    np.testing.assert_allclose(u0, -K @ x[[7, 10]], rtol=1e-9)
     assert loop.horizon == 1
 
 
@@ -419,9 +419,9 @@ def test_sensor_noise_reaches_the_controller_only_and_is_seeded():
 def test_high_gain_eso_on_position_amplifies_sensor_noise():
     """The thesis' ESO gains on the x/y channels do not tolerate 1 cm position noise."""
     six = {"controller.estimator.channels": ALL_AXES, "duration": 20.0}
-    clean = quadmpc.simulate_scenario(quadmpc.load_scenario("thesis-fig-4.13", six))
+    clean = quadmpc.simulate_scenario(quadmpc.load_scenario("thesis-fig-4.13-preview", six))
     noisy = quadmpc.simulate_scenario(
-        quadmpc.load_scenario("thesis-fig-4.13", {**six, "sensors.preset": "noisy"})
+        quadmpc.load_scenario("thesis-fig-4.13-preview", {**six, "sensors.preset": "noisy"})
     )
     assert noisy.metrics["rmse_position"] > 5 * clean.metrics["rmse_position"]
 

@@ -34,7 +34,6 @@ from quadmpc.control.loops import MPCLoop
 from quadmpc.control.settings import ControllerSettings
 from quadmpc.errors import ParameterError
 from quadmpc.model import INPUT_NAMES, QuadParams, Quadrotor
-from quadmpc.mpc import MPCSolution
 from quadmpc.references import ReferenceLike, ReferenceSample
 
 
@@ -99,8 +98,9 @@ class QuadController(ABC):
         self._hold(self._w0, t0)
         self.estimator.reset(t0, np.asarray(x0, dtype=float), self.rotors.U)
 
-    def _solve(self, loop: MPCLoop, t: float, x: np.ndarray, ref: np.ndarray) -> MPCSolution:
-        """Solve ``loop`` with its disturbance estimate, from what the rotors deliver."""
+    def _solve(self, loop: MPCLoop, t: float, x: np.ndarray, ref: np.ndarray) -> np.ndarray:
+        """Solve ``loop`` with its disturbance estimate, from what the rotors deliver;
+        return its first input."""
         delivered = loop.applied_input(self.rotors.U, self.rotors.w)
         d = self.estimator.loop_disturbance(loop, x, delivered)
         return loop.solve(t, x, ref, d, delivered)
@@ -187,8 +187,7 @@ class SISOController(QuadController):
                     samples[key] = self._preview(ref, t, loop)
                 s = samples[key]
                 r = s.yaw[:, None] if loop.name == "psi" else s.pos[:, 2, None]
-            sol = self._solve(loop, t, x, r)
-            U[INPUT_NAMES.index(loop.model.inputs[0])] = sol.u0[0]
+            U[INPUT_NAMES.index(loop.model.inputs[0])] = self._solve(loop, t, x, r)[0]
         if self.settings.mixer == "priority":
             w, sat = self.quad.mix_prioritized(U)
             self._issue(Command(t, self.quad.M @ w, w, sat))
@@ -221,7 +220,7 @@ class CascadeController(QuadController):
         if self.settings.yaw_compensation:
             tx, ty = yaw_rotate(tx, ty, x[8])
         r = np.column_stack([plan[:, 2], ty, tx, self._preview(ref, t, loop).yaw])
-        self._hold(self._solve(loop, t, x, r).u0, t)
+        self._hold(self._solve(loop, t, x, r), t)
 
 
 def build_controller(

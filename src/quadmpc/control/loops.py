@@ -11,6 +11,7 @@ layout, erratum 5 of docs/conventions.md).
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Mapping
 from types import MappingProxyType
 
@@ -29,7 +30,7 @@ from quadmpc.model import (
     zoh,
 )
 from quadmpc.model import subsystem as make_subsystem
-from quadmpc.mpc import LinearMPC, MPCSolution
+from quadmpc.mpc import LinearMPC
 
 _TICK_EPS = 1e-9
 
@@ -227,8 +228,16 @@ class LoopLog:
             self._slack,
         )
 
-    def record(self, t: float, ref: np.ndarray, sol: MPCSolution) -> None:
-        """Append one solve (overwriting the oldest when the limit is reached)."""
+    def record(
+        self,
+        t: float,
+        ref: np.ndarray,
+        mpc: LinearMPC,
+        u0: np.ndarray,
+        solve_time: float,
+    ) -> None:
+        """Append one solve of ``mpc`` (its outcome attributes after :meth:`LinearMPC.step`),
+        overwriting the oldest when the limit is reached."""
         if self.limit == 0:
             self._count += 1
             return
@@ -239,12 +248,12 @@ class LoopLog:
         i = self._count % cap
         self._t[i] = t
         self._ref[i] = ref
-        self._u[i] = sol.u0
-        self._status[i] = sol.status.value
-        self._fallback[i] = sol.fallback or ""
-        self._solve_time[i] = sol.solve_time
-        self._iterations[i] = sol.iterations
-        self._slack[i] = float(np.max(sol.slack)) if sol.slack.size else 0.0
+        self._u[i] = u0
+        self._status[i] = mpc.status.value
+        self._fallback[i] = mpc.fallback or ""
+        self._solve_time[i] = solve_time
+        self._iterations[i] = mpc.iterations
+        self._slack[i] = mpc.slack_max
         self._count += 1
 
     @property
@@ -418,14 +427,14 @@ class MPCLoop:
         self.schedule = Schedule(settings.Ts, f"loop {name!r}", strict=strict_timing)
         self.preview_offsets = settings.Ts * np.arange(1, N + 1)
         self.log = LoopLog(len(self.outputs), len(inputs), log_limit)
-        self.solution: MPCSolution | None = None
+        self.u0: np.ndarray | None = None  # the latest first input (None before a solve)
 
     def reset(self, t0: float) -> None:
         """Restart timing, MPC warm start and log."""
         self.schedule.reset(t0)
         self.mpc.reset()
         self.log.clear()
-        self.solution = None
+        self.u0 = None
 
     def solve(
         self,
@@ -434,27 +443,31 @@ class MPCLoop:
         ref: np.ndarray,
         d: np.ndarray,
         delivered: np.ndarray | None = None,
-    ) -> MPCSolution:
-        """Solve at plant state ``x`` for the reference preview ``ref`` (N, p), log it.
+    ) -> np.ndarray:
+        """Solve at plant state ``x`` for the reference preview ``ref`` (N, p), log it, and
+        return the first input (the lean path :meth:`LinearMPC.step`; the plan is kept for
+        :meth:`plan_at`).
 
         ``d`` is the additive disturbance of the unaugmented model; ``delivered`` the
         inputs the rotors deliver now (as :meth:`applied_input` returns them), the start of
         the lag states when the model has them. The log keeps ``ref[0]``, the reference for
         ``t + Ts`` (the first predicted output).
         """
+        c0 = time.perf_counter()
+        ref = np.ascontiguousarray(ref, dtype=float)
         if self._lagged:
             start = np.concatenate([x[self.state_index], delivered[self._lagged]])
-            sol = self.mpc.solve(start, ref, np.concatenate([d, self._pad]))
+            u0 = self.mpc.step(start, ref, np.concatenate([d, self._pad]))
         else:
-            sol = self.mpc.solve(x[self.state_index], ref, d)
-        self.solution = sol
-        self.log.record(t, ref[0], sol)
-        return sol
+            u0 = self.mpc.step(x[self.state_index], ref, d)
+        self.u0 = u0.copy()
+        self.log.record(t, ref[0], self.mpc, u0, time.perf_counter() - c0)
+        return u0
 
     def applied_input(self, U: np.ndarray, w: np.ndarray) -> np.ndarray:
         """The input the loop's model saw over its last period: applied rotor/body inputs,
         or the loop's own last command for virtual inputs (tilts, climb rate)."""
-        last = self.solution.u0 if self.solution is not None else self.model.u_trim
+        last = self.u0 if self.u0 is not None else self.model.u_trim
         return np.array(
             [
                 last[j] if a is None else (U if a[0] == "U" else w)[a[1]]
@@ -464,8 +477,8 @@ class MPCLoop:
 
     def plan_at(self, times: np.ndarray) -> np.ndarray:
         """The latest plan's inputs held (ZOH) at the given times, shape (len(times), m)."""
-        sol = self.solution
-        if sol is None:
+        plan = self.mpc.plan
+        if self.u0 is None or plan is None:
             raise RuntimeError(f"loop {self.name}: no plan yet")
         k = np.floor((times - self.schedule.last_tick) / self.settings.Ts + 1e-9).astype(int)
-        return sol.u[np.clip(k, 0, sol.u.shape[0] - 1)]
+        return plan[np.clip(k, 0, plan.shape[0] - 1)]

@@ -48,6 +48,7 @@ from quadmpc.control import (
     settings_to_dict,
     thesis_loops,
 )
+from quadmpc.control.design import Design, DesignRules, SensorNoise, design_controller
 from quadmpc.control.loops import check_loop
 from quadmpc.errors import ConfigError, ParameterError
 from quadmpc.model import QuadParams, Quadrotor
@@ -181,10 +182,15 @@ class PlantConfig(_Model):
     mismatch: dict[str, Any] = Field(default_factory=dict)
     """Vehicle fields that differ in the simulated plant only (e.g. ``{mass: 8.8}``): the
     controllers keep the nominal ``vehicle`` model."""
+    max_error: PosFloat | None = None
+    """A run stops as diverged when the vehicle is farther than this from its reference,
+    beyond the reference's largest jump (m); default max(1 m, 10·arm length)."""
+    max_tilt: Quantity = Field(default=math.radians(60.0), gt=0)
+    """A run stops as diverged when |roll| or |pitch| exceeds this (rad or "… deg")."""
+    max_rate: Quantity = Field(default=math.radians(720.0), gt=0)
+    """A run stops as diverged when a body rate exceeds this (rad/s or "… deg/s")."""
     max_distance: PosFloat = 1000.0
     """A run stops as diverged when the vehicle is farther than this from the origin (m)."""
-    max_tilt: Quantity = Field(default=math.radians(85.0), gt=0)
-    """A run stops as diverged when |roll| or |pitch| exceeds this (rad or "… deg")."""
 
 
 class LoopConfig(_Model):
@@ -290,6 +296,59 @@ class EstimatorConfig(_Model):
         return self
 
 
+class DesignRulesConfig(_Model):
+    """Changes to the design constants (:class:`~quadmpc.control.design.DesignRules`)."""
+
+    thrust_margin: Annotated[float, Field(gt=1, allow_inf_nan=False)] | None = None
+    max_tilt: Annotated[Quantity, Field(gt=0)] | None = None
+    yaw_step: Annotated[Quantity, Field(gt=0)] | None = None
+    position_step: PosFloat | None = None
+    altitude_step: PosFloat | None = None
+    separation: Annotated[float, Field(gt=1, allow_inf_nan=False)] | None = None
+    samples_per_period: PosFloat | None = None
+    horizon_periods: PosFloat | None = None
+    observer_ratio: PosFloat | None = None
+    noise_fraction: PosFloat | None = None
+    delay_phase: PosFloat | None = None
+    max_speed: PosFloat | None = None
+    max_climb: PosFloat | None = None
+
+
+class DesignConfig(_Model):
+    """A controller designed for the vehicle (:func:`~quadmpc.control.design.design_controller`)."""
+
+    estimator: Literal["kalman", "eso", "none"] = "kalman"
+    Ts_outer: PosFloat = 0.05
+    Ts_inner: PosFloat = 0.01
+    Ts_observer: PosFloat | None = None
+    rules: DesignRulesConfig = Field(default_factory=DesignRulesConfig)
+
+    def design(self, vehicle: QuadParams, sensors: SensorSuite) -> Design:
+        """The design for ``vehicle`` measured by ``sensors``."""
+        groups = {
+            "position": "position",
+            "velocity": "velocity",
+            "angle": "attitude",
+            "rate": "rate",
+        }
+        parts = {name: getattr(sensors, group) for name, group in groups.items()}
+        noise = SensorNoise(
+            **{name: float(np.max(s.noise)) for name, s in parts.items()},
+            rates={name: s.rate for name, s in parts.items() if s.rate is not None},
+            delays={name: s.delay for name, s in parts.items()},
+        )
+        changes = {k: v for k, v in self.rules.model_dump().items() if v is not None}
+        return design_controller(
+            vehicle,
+            noise=noise,
+            Ts_outer=self.Ts_outer,
+            Ts_inner=self.Ts_inner,
+            Ts_observer=self.Ts_observer,
+            estimator=self.estimator,
+            rules=DesignRules(**changes),
+        )
+
+
 class ControllerConfig(_Model):
     """The control architecture, its MPC loops and its estimator
     (:class:`~quadmpc.control.ControllerSettings`); loops are merged over the thesis'."""
@@ -312,6 +371,11 @@ class ControllerConfig(_Model):
     model_motor_lag: bool = True
     """Model the vehicle's motor lag in the loops and estimators (no effect if it is 0)."""
 
+    design: DesignConfig | None = None
+    """Loops and estimator designed for the scenario's vehicle and sensors
+    (:func:`quadmpc.control.design.design_controller`, SISO scheme) instead of the thesis'
+    loops; ``loops`` and ``estimator`` then change the designed ones."""
+
     @model_validator(mode="before")
     @classmethod
     def _merge_defaults(cls, data: Any) -> Any:
@@ -319,29 +383,10 @@ class ControllerConfig(_Model):
             return data
         data = dict(data)
         arch = data.get("architecture", "siso")
-        if arch not in ("siso", "cascade"):
-            return data  # the Literal check reports it
-        loops = {name: settings_to_dict(loop) for name, loop in thesis_loops(arch).items()}
-        given = data.get("loops") or {}
-        if not isinstance(given, Mapping):
-            raise ValueError("loops: expected a mapping of loop name to settings")
-        for name, cfg in given.items():
-            if name not in loops:
-                raise ValueError(
-                    f"loops: unknown loop {name!r} for architecture {arch!r}; "
-                    f"allowed: {', '.join(loops)}"
-                )
-            if isinstance(cfg, LoopConfig):
-                cfg = cfg.model_dump()
-            if not isinstance(cfg, Mapping):
-                raise ValueError(f"loops.{name}: expected a mapping")
-            merged = {**loops[name], **cfg}
-            for key in ("bounds", "rate_bounds"):  # per-name merge; null removes a bound
-                if isinstance(cfg.get(key), Mapping):
-                    both = {**loops[name].get(key, {}), **cfg[key]}
-                    merged[key] = {k: v for k, v in both.items() if v is not None}
-            loops[name] = merged
-        data["loops"] = loops
+        if data.get("design") is not None or arch not in ("siso", "cascade"):
+            return data  # designed by the scenario; or the Literal check reports it
+        base = {name: settings_to_dict(loop) for name, loop in thesis_loops(arch).items()}
+        data["loops"] = _merge_loops(base, data.get("loops"), arch)
         return data
 
     def settings(self) -> ControllerSettings:
@@ -356,6 +401,32 @@ class ControllerConfig(_Model):
             log_limit=self.log_limit,
             model_motor_lag=self.model_motor_lag,
         )
+
+
+def _merge_loops(base: dict[str, Any], given: Any, arch: str) -> dict[str, Any]:
+    """``base`` loop settings (plain data) with a file's loop changes merged per loop;
+    bounds merge per name, and a bound set to null is removed."""
+    loops = dict(base)
+    given = given or {}
+    if not isinstance(given, Mapping):
+        raise ValueError("loops: expected a mapping of loop name to settings")
+    for name, cfg in given.items():
+        if name not in loops:
+            raise ValueError(
+                f"loops: unknown loop {name!r} for architecture {arch!r}; "
+                f"allowed: {', '.join(loops)}"
+            )
+        if isinstance(cfg, LoopConfig):
+            cfg = cfg.model_dump()
+        if not isinstance(cfg, Mapping):
+            raise ValueError(f"loops.{name}: expected a mapping")
+        merged = {**loops[name], **cfg}
+        for key in ("bounds", "rate_bounds"):
+            if isinstance(cfg.get(key), Mapping):
+                both = {**loops[name].get(key, {}), **cfg[key]}
+                merged[key] = {k: v for k, v in both.items() if v is not None}
+        loops[name] = merged
+    return loops
 
 
 class MotorFaultConfig(_Model):
@@ -411,6 +482,35 @@ class QuadrotorScenario(_Model):
     initial: InitialConfig = Field(default_factory=InitialConfig)
     faults: list[MotorFaultConfig] = Field(default_factory=list)
     """Motor faults of the plant (the controllers are not told)."""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _apply_design(cls, data: Any) -> Any:
+        """Fill a designed controller's loops and estimator from the vehicle and sensors
+        (a file's ``loops``/``estimator`` change the designed ones)."""
+        if not isinstance(data, Mapping) or not isinstance(data.get("controller"), Mapping):
+            return data
+        ctrl = dict(data["controller"])
+        if ctrl.get("design") is None:
+            return data
+        try:
+            design = DesignConfig.model_validate(ctrl["design"]).design(
+                VehicleConfig.model_validate(data.get("vehicle", {})).params(),
+                SensorsConfig.model_validate(data.get("sensors", {})).suite(),
+            )
+        except (ValidationError, ParameterError):
+            return data  # the fields' own validation reports it
+        designed = settings_to_dict(design.settings)
+        ctrl["architecture"] = designed["architecture"]
+        ctrl["loops"] = _merge_loops(designed["loops"], ctrl.get("loops"), "siso")
+        estimator = designed["estimator"]
+        for key, value in dict(ctrl.get("estimator") or {}).items():
+            if isinstance(value, Mapping) and isinstance(estimator.get(key), Mapping):
+                estimator[key] = {**estimator[key], **value}
+            else:
+                estimator[key] = value
+        ctrl["estimator"] = estimator
+        return {**data, "controller": ctrl}
 
     @model_validator(mode="after")
     def _check_parts(self) -> QuadrotorScenario:
@@ -493,7 +593,12 @@ class QuadrotorScenario(_Model):
                 sensors=self.sensors.suite(),
                 x0=self.initial_state(ref),
                 seed=self.seed,
-                envelope=Envelope(self.plant.max_distance, self.plant.max_tilt),
+                envelope=Envelope(
+                    self.plant.max_error,
+                    self.plant.max_tilt,
+                    self.plant.max_rate,
+                    self.plant.max_distance,
+                ),
                 name=self.name,
                 meta={"figure": self.figure, "description": self.description},
                 progress=progress,

@@ -44,32 +44,56 @@ class DisturbanceLike(Protocol):
 
 @dataclass(frozen=True)
 class Envelope:
-    """Where a run may go: leaving it ends the run as diverged.
+    """Where a run may go: leaving it ends the run as diverged, with the reason.
 
     Attributes
     ----------
-    max_distance : float
-        Largest distance from the origin (m).
+    max_error : float or None
+        Largest distance from the reference (m), beyond the reference's own largest jump
+        (a step reference starts that far off); ``None``: sized to the vehicle,
+        ``max(1 m, 10·arm length)``.
     max_tilt : float
         Largest |roll| or |pitch| (rad).
+    max_rate : float
+        Largest |p|, |q| or |r| (rad/s).
+    max_distance : float
+        Largest distance from the origin (m).
     """
 
+    max_error: float | None = None
+    max_tilt: float = math.radians(60.0)
+    max_rate: float = math.radians(720.0)
     max_distance: float = 1000.0
-    max_tilt: float = math.radians(85.0)
 
     def __post_init__(self) -> None:
-        positive(self.max_distance, "max_distance")
-        positive(self.max_tilt, "max_tilt")
+        if self.max_error is not None:
+            positive(self.max_error, "max_error")
+        for name in ("max_tilt", "max_rate", "max_distance"):
+            positive(getattr(self, name), name)
 
-    def check(self, x: np.ndarray, t: float) -> str | None:
-        """Why the state ``x`` at time ``t`` is outside the envelope, or None."""
-        if math.hypot(x[0], x[1], x[2]) > self.max_distance or max(abs(x[6]), abs(x[7])) > (
-            self.max_tilt
-        ):
-            pos = np.round(x[0:3], 2).tolist()
+    def error_limit(self, params: QuadParams) -> float:
+        """The tracking-error limit for a vehicle (m)."""
+        return self.max_error if self.max_error is not None else max(1.0, 10 * params.arm_length)
+
+    def check(self, x: np.ndarray, t: float, ref: np.ndarray, error_limit: float) -> str | None:
+        """Why the state ``x`` at time ``t`` (reference position ``ref``) is outside the
+        envelope, or None."""
+        where = f"at t = {t:.3f} s: position {np.round(x[0:3], 2).tolist()} m"
+        error = math.hypot(x[0] - ref[0], x[1] - ref[1], x[2] - ref[2])
+        if error > error_limit:
+            return f"diverged {where}, {error:.3g} m from the reference (limit {error_limit:.3g})"
+        if math.hypot(x[0], x[1], x[2]) > self.max_distance:
+            return f"diverged {where}, beyond {self.max_distance:g} m from the origin"
+        if max(abs(x[6]), abs(x[7])) > self.max_tilt:
             return (
-                f"diverged at t = {t:.3f} s: position {pos} m, "
-                f"roll {np.degrees(x[6]):.1f}°, pitch {np.degrees(x[7]):.1f}°"
+                f"diverged {where}: roll {np.degrees(x[6]):.1f}°, pitch "
+                f"{np.degrees(x[7]):.1f}° beyond {np.degrees(self.max_tilt):.3g}°"
+            )
+        rate = max(abs(x[9]), abs(x[10]), abs(x[11]))
+        if rate > self.max_rate:
+            return (
+                f"diverged {where}: body rate {np.degrees(rate):.0f}°/s beyond "
+                f"{np.degrees(self.max_rate):.0f}°/s"
             )
         return None
 
@@ -148,6 +172,10 @@ def simulate(
     envelope = envelope or Envelope()
     n = n_steps + 1
     t = np.arange(n) * dt
+    # The reference at the controller calls, for the envelope's tracking-error check.
+    ref_calls = reference.sample(t[0:n_steps:per_tick]).pos
+    jump = float(np.max(np.linalg.norm(np.diff(ref_calls, axis=0), axis=1), initial=0.0))
+    error_limit = envelope.error_limit(plant.params) + jump
     d_true = np.zeros((n, 6))
     seeds = np.random.SeedSequence(seed).spawn(len(disturbances) + 1)
     for dist, child in zip(disturbances, seeds, strict=False):
@@ -214,7 +242,7 @@ def simulate(
                 termination = Termination.NON_FINITE
                 message = f"non-finite plant state at t = {(last + 1) * dt:.3f} s"
                 break
-            reason = envelope.check(x[last], last * dt)
+            reason = envelope.check(x[last], last * dt, ref_calls[j], error_limit)
             if reason is not None:
                 termination, message = Termination.DIVERGED, reason
                 break
