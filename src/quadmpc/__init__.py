@@ -5,25 +5,49 @@ way: a scenario builds the parts (plant, controller, reference, disturbances, se
 :func:`simulate` runs them, and the result feeds metrics, figures and files.
 """
 
+import importlib
 from typing import Any
-
-from quadmpc.control import Command, ControllerSettings, build_controller
-from quadmpc.io import list_scenarios, load_result, load_scenario, simulate_scenario
-from quadmpc.model import QuadParams, Quadrotor, zoh
-from quadmpc.references import FunctionReference, ReferenceSample, SampledReference
-from quadmpc.result import RunResult, Termination
-from quadmpc.simulation import Plant, SensorSuite, SimResult, simulate
 
 __version__ = "0.2.0"
 
+#: Where each public name lives; a name's module loads on its first use (``import quadmpc``
+#: itself loads nothing heavy, so the command line can start handling Ctrl-C first).
+_EXPORTS = {
+    "Command": "quadmpc.control",
+    "ControllerSettings": "quadmpc.control",
+    "build_controller": "quadmpc.control",
+    "list_scenarios": "quadmpc.io",
+    "load_result": "quadmpc.io",
+    "load_scenario": "quadmpc.io",
+    "simulate_scenario": "quadmpc.io",
+    "load_campaign": "quadmpc.io.campaign",
+    "run_campaign": "quadmpc.io.campaign",
+    "QuadParams": "quadmpc.model",
+    "Quadrotor": "quadmpc.model",
+    "zoh": "quadmpc.model",
+    "FunctionReference": "quadmpc.references",
+    "ReferenceSample": "quadmpc.references",
+    "SampledReference": "quadmpc.references",
+    "RunResult": "quadmpc.result",
+    "Termination": "quadmpc.result",
+    "Plant": "quadmpc.simulation",
+    "SensorSuite": "quadmpc.simulation",
+    "SimResult": "quadmpc.simulation",
+    "simulate": "quadmpc.simulation",
+}
+
 
 def __getattr__(name: str) -> Any:
-    # The campaign machinery (process pools, Dask, result tables) loads on first use only.
-    if name in ("load_campaign", "run_campaign"):
-        from quadmpc.io import campaign
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'quadmpc' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
 
-        return getattr(campaign, name)
-    raise AttributeError(f"module 'quadmpc' has no attribute {name!r}")
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_EXPORTS})
 
 
 __all__ = [

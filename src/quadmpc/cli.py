@@ -6,13 +6,19 @@ have, or an unusable output folder exits with status 2 and one message naming th
 the value and what is allowed. ``--set`` values are parsed as YAML with the safe loader
 (``5``, ``[x, y]``, ``eso``, ``"10 deg"``), never evaluated.
 
-A run that stops early (divergence, controller error) is saved like a complete one, its
-``metrics.json`` saying why; an error that prevents saving is recorded in ``metrics.json``
-and exits with status 1 (130 on Ctrl-C).
+A run is written into a hidden folder beside its output folder and put in place as a whole
+once its data are saved (``--overwrite`` replaces a previous run that way, never mixing old
+and new files); its figures are drawn after that, so an interruption while drawing keeps
+the run (``quadmpc show`` redraws them). A run that stops early (divergence, controller
+error, Ctrl-C or SIGTERM) is saved like a complete one, its ``metrics.json`` saying why. An
+error that prevents saving — a full disk — exits with status 1 and one message; a new
+folder then holds the failure record, a replaced run is left as it was. Interrupted
+commands exit with status 130 (Ctrl-C) or 143 (SIGTERM), without a traceback.
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import platform
@@ -24,11 +30,11 @@ from datetime import datetime
 from fnmatch import fnmatch
 from importlib import metadata
 from pathlib import Path
-from typing import Annotated, Any, NoReturn
+from typing import Annotated, Any, NoReturn, TypeVar
 
 import pandas as pd
 import typer
-import yaml
+from pydantic import BaseModel, Field, TypeAdapter, ValidationError
 from rich.console import Console
 from rich.progress import (
     BarColumn,
@@ -41,9 +47,12 @@ from rich.progress import (
 )
 from rich.table import Table
 
+from quadmpc import _interrupt
 from quadmpc.errors import ConfigError, QuadmpcError
 from quadmpc.io.campaign import (
+    CAMPAIGN_FILE,
     EXECUTORS,
+    TLSFiles,
     campaign_from_dict,
     load_campaign,
     run_campaign,
@@ -51,21 +60,29 @@ from quadmpc.io.campaign import (
 )
 from quadmpc.io.campaign import RUNS_DIR as RUNS_SUBDIR
 from quadmpc.io.files import (
+    MANIFEST_FILE,
     METRICS_FILE,
+    TIMESERIES_CSV,
+    StagedFolder,
     inside,
     load_result,
     read_json,
     save_figures,
     save_result,
+    verify_manifest,
     write_failure,
     write_json,
+    write_manifest,
+    write_table,
 )
+from quadmpc.io.readers import MalformedError, load_yaml
 from quadmpc.io.scenario import (
     NAME_PATTERN,
     Scenario,
+    format_validation_error,
     list_scenarios,
     load_scenario,
-    safe_load_yaml,
+    short_repr,
 )
 from quadmpc.result import RunResult
 
@@ -135,7 +152,8 @@ NoPlotOpt = Annotated[bool, typer.Option("--no-plot", help="Do not draw figures.
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print the metrics as JSON, no table.")]
 CsvOpt = Annotated[bool, typer.Option("--csv", help="Also write the time series as CSV.")]
 OverwriteOpt = Annotated[
-    bool, typer.Option("--overwrite", help="Allow a non-empty output folder (files are replaced).")
+    bool,
+    typer.Option("--overwrite", help="Replace the saved run in the output folder as a whole."),
 ]
 MetricOpt = Annotated[
     list[str] | None,
@@ -158,11 +176,10 @@ def parse_overrides(items: Sequence[str], *, what: str = "--set") -> dict[str, A
         if not sep or not path:
             raise ConfigError(f"{what} {item!r}: expected path.to.field=value")
         try:
-            out[path] = safe_load_yaml(text)
-        except yaml.YAMLError as exc:
-            reason = getattr(exc, "problem", None) or str(exc)
+            out[path] = load_yaml(text)
+        except MalformedError as exc:
             raise ConfigError(
-                f"{what} {path}: cannot parse the value {text!r} ({reason})"
+                f"{what} {path}: cannot parse the value {short_repr(text)} ({exc})"
             ) from None
     return out
 
@@ -195,8 +212,17 @@ def parse_variants(items: Sequence[str]) -> dict[str, dict[str, Any]]:
     return out
 
 
+#: Files that mark a folder as quadmpc's own (a run, a comparison): only such a folder is
+#: replaced by ``--overwrite``.
+_OWN_FILES = (MANIFEST_FILE, METRICS_FILE, COMPARE_FILE, CAMPAIGN_FILE)
+
+
 def out_folder(out: Path | None, name: str, *, overwrite: bool) -> Path:
-    """The output folder to use (not created): checked, or ``runs/<name>-<timestamp>``."""
+    """The output folder to use (not created): checked, or ``runs/<name>-<timestamp>``.
+
+    An existing non-empty folder is refused, unless ``overwrite`` and it holds a saved run
+    or comparison (which the new one then replaces as a whole).
+    """
     if out is None:
         stem = f"{name}-{datetime.now():%Y%m%d-%H%M%S}"
         out = inside(RUNS_DIR, stem)
@@ -207,10 +233,16 @@ def out_folder(out: Path | None, name: str, *, overwrite: bool) -> Path:
         return out
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out}: exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not overwrite:
-        raise ConfigError(
-            f"--out {out}: the folder is not empty (use --overwrite to replace files)"
-        )
+    if out.is_dir() and any(out.iterdir()):
+        if not overwrite:
+            raise ConfigError(
+                f"--out {out}: the folder is not empty (use --overwrite to replace the run)"
+            )
+        if not any((out / name).is_file() for name in _OWN_FILES):
+            raise ConfigError(
+                f"--out {out}: --overwrite replaces a saved run as a whole, and this folder "
+                "holds no run"
+            )
     _check_writable(out)
     return out
 
@@ -253,34 +285,127 @@ def _progress(label: str) -> Iterator[Callable[[float], None]]:
             bar.stop()
 
 
-def _simulate(scenario: Scenario, label: str) -> RunResult:
-    with _progress(label) as progress:
-        return scenario.run(progress)
+def _has_run(folder: Path) -> bool:
+    """Whether ``folder`` holds files (a previous run that a new one would replace)."""
+    return folder.is_dir() and any(folder.iterdir())
 
 
-def _record_failure(folder: Path, scenario: Scenario, exc: BaseException, stage: str) -> NoReturn:
-    """Write why the run stopped into ``folder/metrics.json``; exit (a bug keeps its traceback)."""
-    where = write_failure(folder, scenario, exc, stage=stage)
+def _reason(exc: BaseException) -> str:
+    """An error in words: a system error's description and file, else its message."""
+    if isinstance(exc, OSError) and exc.strerror:
+        return f"{exc.strerror}: {exc.filename}" if exc.filename else exc.strerror
+    return str(exc) or type(exc).__name__
+
+
+def _stop(
+    staged: StagedFolder,
+    exc: BaseException,
+    stage: str,
+    *,
+    replacing: bool,
+    record: Callable[[Path], Any] | None = None,
+) -> NoReturn:
+    """End a command that failed or was interrupted during ``stage`` of writing ``staged``.
+
+    A new folder keeps what was written, plus what ``record`` writes into it (a failure
+    record), if the disk takes it; a run being replaced is left as it was. One message,
+    then exit status 1, or 130/143 when interrupted; a bug (an error not of quadmpc or the
+    system) keeps its traceback.
+    """
+    where = None
+    if not replacing:
+        try:
+            if record is not None:
+                record(staged.path)
+            where = staged.publish()
+        except (OSError, KeyboardInterrupt):
+            where = None
+    if where is None:
+        staged.discard()
+    if where is not None:
+        kept = f"what was done is saved in {where}"
+    elif replacing:
+        kept = f"the previous run in {staged.final} is unchanged"
+    else:
+        kept = "nothing was saved"
     if isinstance(exc, KeyboardInterrupt):
-        typer.echo(f"interrupted during {stage}; recorded in {where}", err=True)
-        raise typer.Exit(130)
-    if isinstance(exc, QuadmpcError):
-        typer.echo(f"error: {stage} failed: {exc} (recorded in {where})", err=True)
+        typer.echo(f"interrupted during {stage}; {kept}", err=True)
+        raise typer.Exit(_interrupt.status())
+    if isinstance(exc, QuadmpcError | OSError):
+        typer.echo(f"error: {stage} failed: {_reason(exc)} ({kept})", err=True)
         raise typer.Exit(1)
     raise exc
 
 
-def _save(
-    result: RunResult, scenario: Scenario, folder: Path, *, csv: bool, plot: bool
-) -> list[Path]:
-    # Figures first: save_result writes metrics.json last, so a complete metrics.json
-    # means every file of the run is there.
+def _failure(scenario: Scenario, exc: BaseException, stage: str) -> Callable[[Path], Any]:
+    """What records ``exc`` in a run's folder (:func:`quadmpc.io.files.write_failure`)."""
+    return functools.partial(write_failure, scenario=scenario, error=exc, stage=stage)
+
+
+def _fly(scenario: Scenario, staged: StagedFolder, *, replacing: bool) -> RunResult:
+    """Run ``scenario`` with a progress bar; a failure ends the command (:func:`_stop`)."""
+    for line in scenario.warnings():
+        typer.echo(f"warning: {line}", err=True)
     try:
-        paths = save_figures(result.figures(), folder) if plot else []
-        paths += save_result(result, folder, scenario=scenario, csv=csv)
+        with _progress(scenario.name) as progress:
+            return scenario.run(progress)
+    except ConfigError:
+        staged.discard()
+        raise
     except BaseException as exc:
-        _record_failure(folder, scenario, exc, "saving")
-    return paths
+        _stop(
+            staged,
+            exc,
+            "simulation",
+            replacing=replacing,
+            record=_failure(scenario, exc, "simulation"),
+        )
+
+
+def _keep(
+    result: RunResult, scenario: Scenario, staged: StagedFolder, *, csv: bool, replacing: bool
+) -> Path:
+    """Save a run into its staged folder and put that in place; return the run's folder."""
+    try:
+        save_result(result, staged.path, scenario=scenario, csv=csv)
+        return staged.publish()
+    except BaseException as exc:
+        _stop(staged, exc, "saving", replacing=replacing, record=_failure(scenario, exc, "saving"))
+
+
+def _draw(figures: Callable[[], Mapping[str, Any]], folder: Path) -> None:
+    """Draw figures into a saved run's folder, then update its manifest. An interruption
+    or a write error ends the command, the saved data kept."""
+    try:
+        save_figures(figures(), folder)
+        write_manifest(folder)
+    except KeyboardInterrupt:
+        typer.echo(
+            f"interrupted while drawing the figures; the run is saved in {folder} "
+            f"(quadmpc show {folder} draws them)",
+            err=True,
+        )
+        raise typer.Exit(_interrupt.status()) from None
+    except OSError as exc:
+        typer.echo(f"error: writing the figures failed: {_reason(exc)}", err=True)
+        raise typer.Exit(1) from None
+
+
+_Command = TypeVar("_Command", bound=Callable[..., Any])
+
+
+def _interruptible(command: _Command) -> _Command:
+    """A command that an interruption anywhere ends with one line and status 130/143."""
+
+    @functools.wraps(command)
+    def wrapped(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return command(*args, **kwargs)
+        except KeyboardInterrupt:
+            typer.echo("interrupted", err=True)
+            raise typer.Exit(_interrupt.status()) from None
+
+    return wrapped  # type: ignore[return-value]
 
 
 @contextmanager
@@ -383,6 +508,7 @@ def list_command() -> None:
 
 
 @app.command()
+@_interruptible
 def run(
     scenario: NameOrFile,
     out: OutOpt = None,
@@ -399,21 +525,21 @@ def run(
     """
     with _user_errors():
         sc = load_scenario(scenario, parse_overrides(overrides or []))
-        folder = out_folder(out, sc.name, overwrite=overwrite)
-        try:
-            result = _simulate(sc, sc.name)
-        except ConfigError:
-            raise
-        except BaseException as exc:
-            _record_failure(folder, sc, exc, "simulation")
-    _save(result, sc, folder, csv=csv, plot=not no_plot)
+        target = out_folder(out, sc.name, overwrite=overwrite)
+        replacing = _has_run(target)
+        staged = StagedFolder(target)
+        result = _fly(sc, staged, replacing=replacing)
+    folder = _keep(result, sc, staged, csv=csv, replacing=replacing)
+    if not no_plot:
+        _draw(result.figures, folder)
     _present({"": result}, {"": folder / METRICS_FILE}, as_json=as_json, patterns=metric)
     typer.echo(f"saved to {folder}", err=True)
     if result.termination.value == "interrupted":
-        raise typer.Exit(130)
+        raise typer.Exit(_interrupt.status())
 
 
 @app.command()
+@_interruptible
 def compare(
     scenario: NameOrFile,
     variants: Annotated[
@@ -448,7 +574,7 @@ def compare(
         base = parse_overrides(overrides or [])
         specs = parse_variants(variants)
         first = load_scenario(scenario, {**base, **next(iter(specs.values()), {})})
-        folder = out_folder(out, f"{first.name}-compare", overwrite=overwrite)
+        target = out_folder(out, f"{first.name}-compare", overwrite=overwrite)
         camp = campaign_from_dict(
             {
                 "name": f"{first.name}-compare",
@@ -459,21 +585,41 @@ def compare(
                 "save_runs": True,
             }
         )
+        replacing = _has_run(target)
+        staged = StagedFolder(target)
         try:
-            run_campaign(camp, folder, executor="serial")
-        except KeyboardInterrupt:
-            typer.echo(f"interrupted; the finished variants are saved in {folder}", err=True)
-            raise typer.Exit(130) from None
-        labels = {run.variant: run.id for run in camp.runs()}
-        runs_dir = inside(folder, RUNS_SUBDIR)
-        run_dirs = {label: inside(runs_dir, rid) for label, rid in labels.items()}
-        results = {label: load_result(path) for label, path in run_dirs.items()}
+            results = _compare(camp, specs, staged.path, csv=csv)
+            folder = staged.publish()
+        except ConfigError:
+            staged.discard()
+            raise
+        except BaseException as exc:
+            _stop(staged, exc, "the comparison", replacing=replacing)
+    if not no_plot:
+        _draw(lambda: type(next(iter(results.values()))).overlay(results), folder)
+    records = {label: folder / path / METRICS_FILE for label, path in _variant_dirs(camp).items()}
+    _present(results, records, as_json=as_json, patterns=metric)
+    typer.echo(f"saved to {folder}", err=True)
+
+
+def _variant_dirs(camp: Any) -> dict[str, str]:
+    """Each variant's run folder, relative to the comparison's folder."""
+    return {run.variant: f"{RUNS_SUBDIR}/{run.id}" for run in camp.runs()}
+
+
+def _compare(
+    camp: Any, specs: Mapping[str, Mapping[str, Any]], folder: Path, *, csv: bool
+) -> dict[str, RunResult]:
+    """Run a comparison's campaign into ``folder``; write compare.json and the manifest."""
+    run_campaign(camp, folder, executor="serial")
+    dirs = _variant_dirs(camp)
+    results = {label: load_result(folder / path) for label, path in dirs.items()}
     summary = {
-        "scenario": first.name,
+        "scenario": next(iter(results.values())).name,
         "variants": [
             {
                 "label": label,
-                "folder": f"{RUNS_SUBDIR}/{labels[label]}",
+                "folder": dirs[label],
                 "overrides": specs[label],
                 "termination": res.termination.value,
                 "message": res.message,
@@ -485,12 +631,10 @@ def compare(
     write_json(folder, COMPARE_FILE, summary)
     if csv:
         for label, res in results.items():
-            save_result(res, run_dirs[label], csv=True)
-    if not no_plot:
-        save_figures(type(next(iter(results.values()))).overlay(results), folder)
-    records = {label: path / METRICS_FILE for label, path in run_dirs.items()}
-    _present(results, records, as_json=as_json, patterns=metric)
-    typer.echo(f"saved to {folder}", err=True)
+            write_table(folder / dirs[label], TIMESERIES_CSV, res.to_pandas())
+            write_manifest(folder / dirs[label])
+    write_manifest(folder)
+    return results
 
 
 @contextmanager
@@ -520,6 +664,15 @@ def _campaign_progress(label: str) -> Iterator[Callable[[int, int], None]]:
             bar.stop()
 
 
+def _tls_files(ca_file: Path | None, cert: Path | None, key: Path | None) -> TLSFiles | None:
+    """The TLS options as :class:`~quadmpc.io.campaign.TLSFiles` (None if none is given)."""
+    if ca_file is None and cert is None and key is None:
+        return None
+    if ca_file is None or cert is None:
+        raise ConfigError("--tls-ca-file and --tls-cert: give both (and --tls-key if needed)")
+    return TLSFiles(ca_file, cert, key)
+
+
 def summary_tables(summary: pd.DataFrame) -> list[Table]:
     """One rich table per group of :func:`quadmpc.campaign.summarize`, titled by the group."""
     tables = []
@@ -536,6 +689,7 @@ def summary_tables(summary: pd.DataFrame) -> list[Table]:
 
 
 @app.command()
+@_interruptible
 def campaign(
     file: Annotated[Path, typer.Argument(metavar="FILE", help="A campaign file (.yaml/.toml).")],
     out: Annotated[
@@ -574,18 +728,52 @@ def campaign(
         bool, typer.Option("--retry-errors", help="Run again the runs recorded as errors.")
     ] = False,
     overrides: OverrideOpt = None,
+    tls_ca_file: Annotated[
+        Path | None,
+        typer.Option(
+            "--tls-ca-file",
+            metavar="PEM",
+            help="The CA of a tls:// scheduler's cluster (with --tls-cert).",
+        ),
+    ] = None,
+    tls_cert: Annotated[
+        Path | None,
+        typer.Option(
+            "--tls-cert", metavar="PEM", help="This client's certificate for a tls:// scheduler."
+        ),
+    ] = None,
+    tls_key: Annotated[
+        Path | None,
+        typer.Option("--tls-key", metavar="PEM", help="Its private key, unless in --tls-cert."),
+    ] = None,
+    dashboard: Annotated[
+        str | None,
+        typer.Option(
+            "--dashboard",
+            metavar="HOST:PORT",
+            help="Serve the local Dask cluster's dashboard there (e.g. 127.0.0.1:8787) "
+            "\\[default: none].",
+        ),
+    ] = None,
 ) -> None:
     """Run a campaign (seeds × grid × variants of one scenario) and summarize it over seeds.
 
     Every run is validated first. Each finished run is saved at once in OUT/results/;
-    rerunning the same command skips those (resume). OUT gets results.parquet, results.csv,
-    summary.csv (per group: mean/std/min/max over seeds) and campaign.yaml. --set applies to
-    every run (a grid point or variant setting the same path wins).
+    rerunning the same command skips those (resume), and runs whose saved record is damaged
+    again. OUT gets results.parquet, results.csv, summary.csv (per group: mean/std/min/max
+    over seeds) and campaign.yaml. --set applies to every run (a grid point or variant
+    setting the same path wins). Ctrl-C or SIGTERM stops the workers and keeps what is done.
 
     Example: quadmpc campaign examples/campaign-estimators.yaml --workers 2
     """
     with _user_errors():
-        camp = load_campaign(file, parse_overrides(overrides or []))
+        tls = _tls_files(tls_ca_file, tls_cert, tls_key)
+        with _progress("validating") as validated:
+            camp = load_campaign(
+                file,
+                parse_overrides(overrides or []),
+                progress=lambda done, total: validated(done / total),
+            )
         folder = out if out is not None else inside(RUNS_DIR, f"{camp.name}-campaign")
         try:
             with _campaign_progress(camp.name) as progress:
@@ -597,6 +785,9 @@ def campaign(
                     scheduler=scheduler,
                     retry_errors=retry_errors,
                     progress=progress,
+                    tls=tls,
+                    dashboard=dashboard,
+                    report=lambda line: typer.echo(f"warning: {line}", err=True),
                 )
         except KeyboardInterrupt:
             typer.echo(
@@ -604,7 +795,7 @@ def campaign(
                 "run the same command again to resume",
                 err=True,
             )
-            raise typer.Exit(130) from None
+            raise typer.Exit(_interrupt.status()) from None
     for summary in summary_tables(summarize(table)):
         _out.print(summary)
     failed = table[table["termination"] != "completed"]
@@ -614,6 +805,7 @@ def campaign(
 
 
 @app.command()
+@_interruptible
 def show(
     folder: Annotated[Path, typer.Argument(help="A folder written by quadmpc run or compare.")],
     no_plot: NoPlotOpt = False,
@@ -626,18 +818,42 @@ def show(
     """
     with _user_errors():
         if (folder / COMPARE_FILE).is_file():
-            variants = read_json(folder / COMPARE_FILE)["variants"]
-            paths = {v["label"]: folder.joinpath(*v["folder"].split("/")) for v in variants}
+            verify_manifest(folder)
+            paths = {label: folder / path for label, path in _compared(folder).items()}
             results = {label: load_result(path) for label, path in paths.items()}
             records = {label: path / METRICS_FILE for label, path in paths.items()}
         else:
             results = {"": load_result(folder)}
             records = {"": folder / METRICS_FILE}
+    for path in {folder, *(record.parent for record in records.values())}:
+        if not (path / MANIFEST_FILE).is_file():  # a folder of an older version
+            typer.echo(
+                f"warning: {path} has no {MANIFEST_FILE}: its files are not checked", err=True
+            )
     if not no_plot:
         first = next(iter(results.values()))
-        figures = first.figures() if "" in results else type(first).overlay(results)
-        save_figures(figures, folder)
+        _draw(lambda: first.figures() if "" in results else type(first).overlay(results), folder)
     _present(results, records, as_json=as_json, patterns=metric)
+
+
+class _Compared(BaseModel):
+    """What ``show`` reads of ``compare.json``: each variant's label and run folder."""
+
+    label: Annotated[str, Field(pattern=NAME_PATTERN)]
+    folder: Annotated[str, Field(pattern=rf"^{RUNS_SUBDIR}/[A-Za-z0-9][A-Za-z0-9._-]*$")]
+
+
+def _compared(folder: Path) -> dict[str, str]:
+    """The variants of a saved comparison: label → run folder relative to ``folder``."""
+    path = folder / COMPARE_FILE
+    try:
+        variants = TypeAdapter(list[_Compared]).validate_python(read_json(path).get("variants"))
+    except ValidationError as exc:
+        first = format_validation_error(exc).splitlines()[0]
+        raise ConfigError(f"{path}: not a comparison ({first})") from None
+    if not variants:
+        raise ConfigError(f"{path}: not a comparison (no variants)")
+    return {v.label: v.folder for v in variants}
 
 
 @app.command()
@@ -656,4 +872,5 @@ def info() -> None:
 
 
 if __name__ == "__main__":
+    _interrupt.install()
     app()

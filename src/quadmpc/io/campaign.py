@@ -37,23 +37,28 @@ scenario a new one (result files of runs no longer in the campaign are ignored).
 
 from __future__ import annotations
 
+import asyncio
 import copy
+import ctypes
 import hashlib
 import importlib.util
 import itertools
 import json
+import math
 import multiprocessing
+import multiprocessing.forkserver
 import os
 import re
 import signal
+import sys
 import time
-from collections.abc import Callable, Iterator, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from fnmatch import fnmatch
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import pandas as pd
 import yaml
@@ -70,10 +75,13 @@ from pydantic import (
 
 from quadmpc.errors import ConfigError
 from quadmpc.io.files import (
+    StagedFolder,
     inside,
+    jsonable,
     read_json,
     restore_floats,
     save_result,
+    verify_manifest,
     write_failure,
     write_json,
     write_table,
@@ -82,10 +90,10 @@ from quadmpc.io.files import (
 from quadmpc.io.scenario import (
     NAME_PATTERN,
     format_validation_error,
-    load_scenario,
-    read_scenario_file,
-    safe_load_yaml,
+    read_data_file,
+    read_scenario,
     scenario_from_dict,
+    scenario_with,
 )
 from quadmpc.result import Termination
 
@@ -114,7 +122,12 @@ _STATS = ("count", "mean", "std", "min", "max")
 _HASH_CHARS = 10
 _SLUG_CHARS = 40
 
-Seed = Annotated[int, Field(ge=0)]
+MAX_RUNS = 1_000_000
+"""Most runs of a campaign (seeds × grid points × variants)."""
+MAX_GROUPS = 10_000
+"""Most grid points × variants: each is validated on its own (about 5 ms each)."""
+
+Seed = Annotated[int, Field(ge=0, strict=True)]
 Label = Annotated[str, Field(pattern=NAME_PATTERN, max_length=60)]
 ProgressCallback = Callable[[int, int], None]
 
@@ -125,7 +138,7 @@ class SeedRange(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     start: Seed = 0
-    count: Annotated[int, Field(ge=1, le=1_000_000)]
+    count: Annotated[int, Field(ge=1, le=MAX_RUNS, strict=True)]
 
 
 def _seeds_form(value: Any) -> str:
@@ -145,8 +158,8 @@ class CampaignSpec(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     name: Annotated[str, Field(pattern=NAME_PATTERN, max_length=100)]
-    description: str = ""
-    scenario: Annotated[str, Field(min_length=1)]
+    description: Annotated[str, Field(max_length=1000)] = ""
+    scenario: Annotated[str, Field(min_length=1, max_length=1000)]
     """A preset name, or a ``.yaml`` / ``.toml`` path relative to the campaign file."""
     duration: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = None
     """Shortcut for ``set: {duration: …}`` (``set`` wins if it has both)."""
@@ -226,8 +239,8 @@ class Run:
     overrides : dict
         Every override applied to the scenario file, in order (``quadmpc run`` with these
         ``--set`` items reproduces the run).
-    scenario : dict
-        The fully resolved scenario as plain data (what an executor receives).
+    text : str
+        The fully resolved scenario as canonical JSON (sorted keys); its SHA-256 gives the id.
     """
 
     id: str
@@ -236,7 +249,12 @@ class Run:
     grid: dict[str, Any]
     seed: int
     overrides: dict[str, Any]
-    scenario: dict[str, Any]
+    text: str
+
+    @property
+    def scenario(self) -> dict[str, Any]:
+        """The fully resolved scenario as plain data (what an executor receives)."""
+        return json.loads(self.text)
 
     def describe(self) -> dict[str, Any]:
         """The run's identity as plain data (the first fields of its result file)."""
@@ -251,8 +269,35 @@ class Run:
 
 
 @dataclass(frozen=True, eq=False)
+class _Group:
+    """The runs of one variant at one grid point, which differ in their seed only.
+
+    ``head`` and ``tail`` are the canonical JSON of the group's validated scenario before
+    and after the value of its top-level ``seed`` (a run's JSON is ``head + seed + tail``).
+    """
+
+    label: str
+    slug: str
+    variant: str | None
+    grid: dict[str, Any]
+    overrides: dict[str, Any]
+    head: str
+    tail: str
+    own_seed: int
+
+    def run(self, seed: int | None) -> Run:
+        """The group's run on ``seed`` (``None``: the scenario's own)."""
+        overrides = self.overrides if seed is None else {**self.overrides, "seed": seed}
+        seed = self.own_seed if seed is None else seed
+        text = f"{self.head}{seed}{self.tail}"
+        digest = hashlib.sha256(text.encode()).hexdigest()[:_HASH_CHARS]
+        run_id = f"{self.slug}-s{seed}-{digest}"
+        return Run(run_id, self.label, self.variant, self.grid, seed, overrides, text)
+
+
+@dataclass(frozen=True, eq=False)
 class Campaign:
-    """A validated campaign: its resolved spec and its expanded runs.
+    """A validated campaign: its resolved spec and its runs (made on demand).
 
     Attributes
     ----------
@@ -262,16 +307,27 @@ class Campaign:
     """
 
     spec: CampaignSpec
-    _runs: tuple[Run, ...]
+    _groups: tuple[_Group, ...]
 
     @property
     def name(self) -> str:
         """The campaign's name."""
         return self.spec.name
 
+    def __len__(self) -> int:
+        return len(self._groups) * len(self.spec.seed_list())
+
+    def iter_runs(self) -> Iterator[Run]:
+        """The runs, variants × grid points × seeds in this nesting order, one at a time
+        (a campaign of a million seeds is never held in memory)."""
+        seeds = self.spec.seed_list()
+        for group in self._groups:
+            for seed in seeds:
+                yield group.run(seed)
+
     def runs(self) -> list[Run]:
-        """The expanded runs: variants × grid points × seeds, in this nesting order."""
-        return list(self._runs)
+        """:meth:`iter_runs` as a list."""
+        return list(self.iter_runs())
 
     def to_dict(self) -> dict[str, Any]:
         """The resolved spec as plain data."""
@@ -304,8 +360,12 @@ def campaign_from_dict(
     *,
     base: Path | None = None,
     overrides: Mapping[str, Any] | None = None,
+    progress: ProgressCallback | None = None,
 ) -> Campaign:
-    """Validate a campaign's plain data, expand its runs and validate every one.
+    """Validate a campaign's plain data and every run it makes.
+
+    Each variant at each grid point is validated once; its seeds only change the seed, an
+    integer already checked, so a campaign of many seeds costs one validation per group.
 
     Parameters
     ----------
@@ -316,12 +376,15 @@ def campaign_from_dict(
     overrides
         Dotted path → value, applied to every run after the campaign's ``set`` (a grid
         point or variant that sets the same path wins).
+    progress
+        Called with (groups validated, groups in total) as the validation goes.
 
     Raises
     ------
     ConfigError
-        If the campaign is invalid or any run's scenario is; the message names the field
-        (and the run). Nothing has run then.
+        If the campaign is invalid or any run's scenario is, or it has more than
+        :data:`MAX_RUNS` runs or :data:`MAX_GROUPS` variants × grid points; the message
+        names the field (and the run). Nothing has run then.
     """
     if not isinstance(data, Mapping):
         raise ConfigError(
@@ -334,6 +397,13 @@ def campaign_from_dict(
     extra = dict(overrides or {})
     if "seed" in extra:
         raise ConfigError("override seed: the seed is set by the campaign's 'seeds'")
+    groups = max(1, len(spec.variants)) * math.prod(len(v) for v in spec.grid.values())
+    runs = groups * len(spec.seed_list())
+    if groups > MAX_GROUPS or runs > MAX_RUNS:
+        raise ConfigError(
+            f"campaign: {groups} variants × grid points and {runs} runs; at most "
+            f"{MAX_GROUPS} and {MAX_RUNS}"
+        )
     spec = spec.model_copy(
         update={
             "scenario": _scenario_ref(spec.scenario, Path(base or ".")),
@@ -341,11 +411,15 @@ def campaign_from_dict(
             "seeds": None if spec.seeds is None else spec.seed_list(),
         }
     )
-    return Campaign(spec, tuple(_expand(spec)))
+    return Campaign(spec, tuple(_expand(spec, groups, progress)))
 
 
-def load_campaign(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Campaign:
-    """Load a campaign file (YAML or TOML), expand and validate its runs.
+def load_campaign(
+    path: str | Path,
+    overrides: Mapping[str, Any] | None = None,
+    progress: ProgressCallback | None = None,
+) -> Campaign:
+    """Load a campaign file (YAML or TOML) and validate its runs.
 
     Parameters
     ----------
@@ -353,6 +427,8 @@ def load_campaign(path: str | Path, overrides: Mapping[str, Any] | None = None) 
         The campaign file; a relative ``scenario`` path in it is relative to its folder.
     overrides
         Dotted path → value applied to every run's scenario (like ``--set``).
+    progress
+        See :func:`campaign_from_dict`.
 
     Raises
     ------
@@ -362,42 +438,61 @@ def load_campaign(path: str | Path, overrides: Mapping[str, Any] | None = None) 
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"{path}: no such campaign file")
-    return campaign_from_dict(read_scenario_file(path), base=path.parent, overrides=overrides)
+    data = read_data_file(path, "campaign")
+    return campaign_from_dict(data, base=path.parent, overrides=overrides, progress=progress)
 
 
-def _expand(spec: CampaignSpec) -> Iterator[Run]:
-    """Every run of ``spec``, each scenario validated (errors name the run)."""
+def _split_at_seed(resolved: Mapping[str, Any]) -> tuple[str, str]:
+    """``json.dumps(resolved, sort_keys=True)`` cut around the value of its ``seed``."""
+    items = [
+        f"{json.dumps(k)}: {json.dumps(v, sort_keys=True)}"
+        for k, v in sorted(resolved.items())
+        if k != "seed"
+    ]
+    before = sum(1 for k in resolved if k < "seed")
+    head = ", ".join([*items[:before], '"seed": '])
+    tail = "".join(f", {item}" for item in items[before:])
+    return "{" + head, tail + "}"
+
+
+def _expand(spec: CampaignSpec, total: int, progress: ProgressCallback | None) -> Iterator[_Group]:
+    """Every group of ``spec`` (variant × grid point), its scenario validated once (errors
+    name the run); two groups of the same scenario are refused."""
     common = {"duration": spec.duration} if spec.duration is not None else {}
     common.update(spec.set)
     variants: Mapping[str | None, dict[str, Any]] = spec.variants or {None: {}}
-    points = [
+    points = (
         dict(zip(spec.grid, values, strict=True))
         for values in itertools.product(*spec.grid.values())
-    ]
+    )
+    first_seed = spec.seed_list()[0]
+    template = read_scenario(spec.scenario)
     seen: dict[str, str] = {}
-    for (variant, changes), point in itertools.product(variants.items(), points):
+    for done, ((variant, changes), point) in enumerate(
+        itertools.product(variants.items(), points), start=1
+    ):
         parts = [] if variant is None else [variant]
-        group = ", ".join(parts + [f"{p}={_text(v)}" for p, v in point.items()]) or spec.name
+        label = ", ".join(parts + [f"{p}={_text(v)}" for p, v in point.items()]) or spec.name
         slug = _slug(
             " ".join(parts + [f"{p.rsplit('.', 1)[-1]}={_text(v)}" for p, v in point.items()])
         )
-        for seed in spec.seed_list():
-            overrides = {**common, **point, **changes}
-            if seed is not None:
-                overrides["seed"] = seed
-            where = group if seed is None else f"{group}, seed {seed}"
-            try:
-                # a copy: a deeper path would otherwise write into a value of ``spec``
-                scenario = load_scenario(spec.scenario, copy.deepcopy(overrides))
-            except ConfigError as exc:
-                raise ConfigError(f"run {where!r}: {exc}") from None
-            resolved = scenario.to_dict()
-            digest = hashlib.sha256(json.dumps(resolved, sort_keys=True).encode()).hexdigest()
-            run_id = f"{slug or _slug(spec.name)}-s{scenario.seed}-{digest[:_HASH_CHARS]}"
-            if run_id in seen:
-                raise ConfigError(f"runs {seen[run_id]!r} and {where!r} are the same run")
-            seen[run_id] = where
-            yield Run(run_id, group, variant, point, scenario.seed, overrides, resolved)
+        overrides = {**common, **point, **changes}
+        trial = overrides if first_seed is None else {**overrides, "seed": first_seed}
+        where = label if first_seed is None else f"{label}, seed {first_seed}"
+        try:
+            # a copy: a deeper path would otherwise write into a value of ``spec``
+            scenario = scenario_with(template, copy.deepcopy(trial))
+        except ConfigError as exc:
+            raise ConfigError(f"run {where!r}: {exc}") from None
+        head, tail = _split_at_seed(scenario.to_dict())
+        key = hashlib.sha256(f"{head}{tail}".encode()).hexdigest()
+        if key in seen:
+            raise ConfigError(f"runs {seen[key]!r} and {label!r} are the same scenario")
+        seen[key] = label
+        if progress is not None:
+            progress(done, total)
+        slug = slug or _slug(spec.name)
+        yield _Group(label, slug, variant, point, overrides, head, tail, scenario.seed)
 
 
 # -- executing one run (in a worker) ---------------------------------------------------------
@@ -446,10 +541,20 @@ def execute_run(
             "metrics": select_metrics(result.metrics, metrics),
         }
         if save_dir is not None:
-            save_result(result, Path(save_dir), scenario=sc)
+            staged = StagedFolder(Path(save_dir))
+            try:
+                save_result(result, staged.path, scenario=sc)
+                staged.publish()
+            finally:
+                staged.discard()
     except Exception as exc:
         if save_dir is not None and sc is not None:
-            write_failure(Path(save_dir), sc, exc, stage="campaign run")
+            staged = StagedFolder(Path(save_dir))
+            try:
+                write_failure(staged.path, sc, exc, stage="campaign run")
+                staged.publish()
+            finally:
+                staged.discard()
         reason = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
         outcome = {"termination": "error", "message": reason, "metrics": {}}
     outcome["wall_time"] = time.perf_counter() - start
@@ -458,12 +563,38 @@ def execute_run(
 
 # -- executors -------------------------------------------------------------------------------
 Task = tuple[Mapping[str, Any], Sequence[str], str | None]
-#: Submits every task at once, returns (run id, outcome) pairs as the runs finish.
-Execute = Callable[[Mapping[str, Task]], Iterator[tuple[str, dict[str, Any]]]]
+#: Runs the tasks as they come, a bounded number at a time, and yields (run id, outcome)
+#: pairs as the runs finish.
+Execute = Callable[[Iterable[tuple[str, Task]]], Iterator[tuple[str, dict[str, Any]]]]
 
 
-def _serial(tasks: Mapping[str, Task]) -> Iterator[tuple[str, dict[str, Any]]]:
-    return ((run_id, execute_run(*args)) for run_id, args in tasks.items())
+def _serial(tasks: Iterable[tuple[str, Task]]) -> Iterator[tuple[str, dict[str, Any]]]:
+    return ((run_id, execute_run(*args)) for run_id, args in tasks)
+
+
+def _bounded(
+    tasks: Iterable[tuple[str, Task]],
+    submit: Callable[[Task], Any],
+    wait_first: Callable[[list[Any]], Iterable[Any]],
+    window: int,
+) -> Iterator[tuple[str, dict[str, Any]]]:
+    """Submit ``tasks`` keeping at most ``window`` in flight; yield them as they finish.
+
+    ``submit`` returns a future; ``wait_first`` blocks until one of the given futures is
+    done and returns the done ones.
+    """
+    pending: dict[Any, str] = {}
+
+    def finished() -> Iterator[tuple[str, dict[str, Any]]]:
+        for future in wait_first(list(pending)):
+            yield pending.pop(future), future.result()
+
+    for run_id, args in tasks:
+        pending[submit(args)] = run_id
+        if len(pending) >= window:
+            yield from finished()
+    while pending:
+        yield from finished()
 
 
 #: Environment variables that limit numerical libraries to one thread. A worker is one
@@ -473,13 +604,18 @@ _ONE_THREAD = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 @contextmanager
-def _single_threaded_children() -> Iterator[None]:
-    """Start processes in this block with :data:`_ONE_THREAD` set (unless set already)."""
+def _starting_children() -> Iterator[None]:
+    """Start processes in this block with :data:`_ONE_THREAD` set (unless set already) and
+    Ctrl-C ignored: a process started then ignores it from its first instruction (Python
+    keeps an ignored SIGINT ignored), so that the terminal's Ctrl-C, sent to every process
+    of the foreground group, reaches only this one, which stops the others."""
     saved = {key: os.environ.get(key) for key in _ONE_THREAD}
     os.environ.update({key: value or "1" for key, value in saved.items()})
+    handler = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         yield
     finally:
+        signal.signal(signal.SIGINT, handler)
         for key, value in saved.items():
             if value is None:
                 del os.environ[key]
@@ -492,7 +628,8 @@ def _process_context() -> multiprocessing.context.BaseContext:
 
     A fork server starts once, imports quadmpc (about 2.5 s), and forks each worker from
     itself: workers start fast, from a clean single-threaded process, whatever threads
-    the caller runs (a progress bar, a Dask client).
+    the caller runs (a progress bar, a Dask client). It exits when the campaign process
+    does, and its workers with it (:func:`_worker_start`).
     """
     if "forkserver" not in multiprocessing.get_all_start_methods():
         return multiprocessing.get_context("spawn")
@@ -501,19 +638,38 @@ def _process_context() -> multiprocessing.context.BaseContext:
     return context
 
 
-def _ignore_sigint() -> None:
-    """Worker initializer: Ctrl-C is the parent's to handle (it cancels the pool)."""
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def _worker_start() -> None:
+    """Worker initializer: Ctrl-C and SIGTERM are the parent's to handle (it stops the
+    pool), and on Linux the worker is killed when its parent dies, even by SIGKILL."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if not sys.platform.startswith("linux"):
+        return
+    parent = os.getppid()
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    if os.getppid() != parent:  # the parent died before the request took effect
+        os._exit(1)
 
 
 @contextmanager
 def _local(workers: int) -> Iterator[Execute]:
-    pool = ProcessPoolExecutor(workers, mp_context=_process_context(), initializer=_ignore_sigint)
+    context = _process_context()
+    with _starting_children():
+        if context.get_start_method() == "forkserver":
+            multiprocessing.forkserver.ensure_running()
+    pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_worker_start)
 
-    def execute(tasks: Mapping[str, Task]) -> Iterator[tuple[str, dict[str, Any]]]:
-        with _single_threaded_children():  # the workers start on the first submissions
-            futures = {pool.submit(execute_run, *args): run_id for run_id, args in tasks.items()}
-        return ((futures[future], future.result()) for future in as_completed(futures))
+    def submit(args: Task) -> Future[dict[str, Any]]:
+        with _starting_children():  # a worker starts on a submission (spawn: as a process)
+            return pool.submit(execute_run, *args)
+
+    def execute(tasks: Iterable[tuple[str, Task]]) -> Iterator[tuple[str, dict[str, Any]]]:
+        return _bounded(
+            tasks, submit, lambda fs: wait(fs, return_when=FIRST_COMPLETED).done, 2 * workers
+        )
 
     try:
         yield execute
@@ -528,37 +684,121 @@ def _local(workers: int) -> Iterator[Execute]:
         pool.shutdown(wait=True)
 
 
+_ADDRESS = re.compile(r"^(tcp|tls)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9._-]+):(\d{1,5})$")
+_DASHBOARD = re.compile(r"^([A-Za-z0-9._-]*|\[[0-9A-Fa-f:.]+\]):(\d{1,5})$")
+#: Dask configuration of a local cluster without a dashboard: its HTTP servers, which
+#: Dask always starts, listen on a free loopback port and serve nothing.
+_NO_HTTP = {"distributed.scheduler.http.routes": [], "distributed.worker.http.routes": []}
+CONNECT_TIMEOUT = 10.0
+"""Seconds to reach a Dask scheduler (connection and handshake)."""
+
+
+@dataclass(frozen=True)
+class TLSFiles:
+    """The files to reach a Dask scheduler over TLS, authenticated both ways.
+
+    Attributes
+    ----------
+    ca_file : Path
+        The certificate authority that signed the scheduler's and this client's certificates.
+    cert : Path
+        This client's certificate (PEM), which the scheduler checks.
+    key : Path or None
+        Its private key (PEM), unless ``cert`` holds it.
+    """
+
+    ca_file: Path
+    cert: Path
+    key: Path | None = None
+
+    def check(self) -> None:
+        """Refuse files that are missing or unreadable (before anything runs)."""
+        for option, path in (
+            ("--tls-ca-file", self.ca_file),
+            ("--tls-cert", self.cert),
+            ("--tls-key", self.key),
+        ):
+            if path is not None and not (Path(path).is_file() and os.access(path, os.R_OK)):
+                raise ConfigError(f"{option} {path}: not a readable file")
+
+    def security(self) -> Any:
+        """The :class:`distributed.Security` of a client using these files."""
+        from distributed import Security
+
+        return Security(
+            tls_ca_file=str(self.ca_file),
+            tls_client_cert=str(self.cert),
+            tls_client_key=None if self.key is None else str(self.key),
+            require_encryption=True,
+        )
+
+
+def _probe(address: str, security: Any, timeout: float) -> None:
+    """Connect to a scheduler and complete Dask's handshake within ``timeout`` seconds.
+
+    ``distributed.Client`` bounds the connection but waits for the handshake without a
+    limit: a listener that accepts and never answers would hang it.
+    """
+    from distributed.comm import connect
+
+    async def attempt() -> None:
+        args = security.get_connection_args("client")
+        comm = await asyncio.wait_for(connect(address, timeout=timeout, **args), timeout)
+        await comm.close()
+
+    try:
+        asyncio.run(attempt())
+    except Exception as exc:  # refused, timed out, TLS refused, closed: all say "unreachable"
+        reason = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+        raise ConfigError(
+            f"--scheduler {address}: no Dask scheduler answered within {timeout:g} s ({reason})"
+        ) from None
+
+
 @contextmanager
-def _dask(workers: int | None, scheduler: str | None) -> Iterator[Execute]:
-    from dask.distributed import Client, LocalCluster
-    from dask.distributed import as_completed as dask_completed
+def _dask(
+    workers: int | None, scheduler: str | None, tls: TLSFiles | None, dashboard: str | None
+) -> Iterator[Execute]:
+    import dask
+    from distributed import Client, LocalCluster, Security
+    from distributed import wait as dask_wait
 
     with ExitStack() as stack:
-        try:
-            if scheduler is None:
-                cluster = LocalCluster(
-                    n_workers=workers or os.cpu_count() or 1,
-                    threads_per_worker=1,
-                    processes=True,
-                    host="127.0.0.1",
-                    dashboard_address=None,
-                )
-                stack.enter_context(cluster)
-                client = stack.enter_context(Client(cluster))
-            else:
-                client = stack.enter_context(Client(scheduler, timeout=10))
-        except OSError as exc:
-            where = "a local cluster" if scheduler is None else f"the scheduler {scheduler}"
-            raise ConfigError(f"--executor dask: cannot start or reach {where} ({exc})") from None
+        if scheduler is None:
+            stack.enter_context(dask.config.set(_NO_HTTP if dashboard is None else {}))
+            try:
+                with _starting_children():
+                    cluster = LocalCluster(
+                        n_workers=workers or os.cpu_count() or 1,
+                        threads_per_worker=1,
+                        processes=True,
+                        host="127.0.0.1",
+                        dashboard_address=dashboard or "127.0.0.1:0",
+                        security=Security.temporary(),  # TLS: only this process may connect
+                    )
+            except OSError as exc:
+                raise ConfigError(
+                    f"--executor dask: cannot start a local cluster ({exc})"
+                ) from None
+            stack.enter_context(cluster)
+            client = stack.enter_context(Client(cluster))
+        else:
+            security = Security() if tls is None else tls.security()
+            _probe(scheduler, security, CONNECT_TIMEOUT)
+            client = stack.enter_context(
+                Client(scheduler, timeout=CONNECT_TIMEOUT, security=security)
+            )
+        threads = sum(client.nthreads().values())
         submitted: list[Any] = []
 
-        def execute(tasks: Mapping[str, Task]) -> Iterator[tuple[str, dict[str, Any]]]:
-            futures = {
-                client.submit(execute_run, *args, pure=False): run_id
-                for run_id, args in tasks.items()
-            }
-            submitted.extend(futures)
-            return ((futures[future], future.result()) for future in dask_completed(futures))
+        def submit(args: Task) -> Any:
+            future = client.submit(execute_run, *args, pure=False)
+            submitted.append(future)
+            return future
+
+        def execute(tasks: Iterable[tuple[str, Task]]) -> Iterator[tuple[str, dict[str, Any]]]:
+            wait_first = lambda fs: dask_wait(fs, return_when="FIRST_COMPLETED").done  # noqa: E731
+            return _bounded(tasks, submit, wait_first, max(2, 2 * threads))
 
         try:
             yield execute
@@ -568,7 +808,12 @@ def _dask(workers: int | None, scheduler: str | None) -> Iterator[Execute]:
 
 @contextmanager
 def _executor(
-    kind: str, workers: int | None, scheduler: str | None, n_runs: int
+    kind: str,
+    workers: int | None,
+    scheduler: str | None,
+    n_runs: int,
+    tls: TLSFiles | None = None,
+    dashboard: str | None = None,
 ) -> Iterator[Execute]:
     """The chosen executor, started (serial when nothing is left to run)."""
     if kind == "serial" or n_runs == 0:
@@ -577,26 +822,62 @@ def _executor(
         with _local(min(workers or os.cpu_count() or 1, n_runs)) as execute:
             yield execute
     else:
-        with _dask(workers, scheduler) as execute:
+        with _dask(workers, scheduler, tls, dashboard) as execute:
             yield execute
 
 
-def _check_executor(kind: str, workers: int | None, scheduler: str | None) -> None:
+def _check_executor(
+    kind: str,
+    workers: int | None,
+    scheduler: str | None,
+    tls: TLSFiles | None = None,
+    dashboard: str | None = None,
+) -> None:
     if kind not in EXECUTORS:
         raise ConfigError(f"--executor {kind!r}: allowed: {', '.join(EXECUTORS)}")
     if workers is not None and workers < 1:
         raise ConfigError(f"--workers {workers}: must be at least 1")
     if kind == "serial" and workers is not None:
         raise ConfigError("--workers: the serial executor runs one run at a time")
-    if kind == "dask" and importlib.util.find_spec("distributed") is None:
+    if kind != "dask":
+        for option, value in (
+            ("--scheduler", scheduler),
+            ("--tls-cert", tls),
+            ("--dashboard", dashboard),
+        ):
+            if value is not None:
+                raise ConfigError(f"{option}: only for --executor dask, not {kind}")
+        return
+    missing = [m for m in ("distributed", "cryptography") if importlib.util.find_spec(m) is None]
+    if missing:
         raise ConfigError(
-            "--executor dask: Dask is not installed; install it with "
+            f"--executor dask: {' and '.join(missing)} not installed; install them with "
             "pip install 'quadmpc[distributed]' (or use --executor local)"
         )
-    if scheduler is not None and kind != "dask":
-        raise ConfigError(f"--scheduler: only for --executor dask, not {kind}")
-    if scheduler is not None and workers is not None:
+    if scheduler is None:
+        if tls is not None:
+            raise ConfigError("--tls-cert: for --scheduler (a local cluster makes its own)")
+        if dashboard is not None:
+            match = _DASHBOARD.match(dashboard)
+            if match is None or int(match.group(2)) > 65535:
+                raise ConfigError(
+                    f"--dashboard {dashboard!r}: expected host:port, e.g. 127.0.0.1:8787"
+                )
+        return
+    match = _ADDRESS.match(scheduler)
+    if match is None or int(match.group(3)) > 65535:
+        raise ConfigError(f"--scheduler {scheduler!r}: expected tcp://host:port or tls://host:port")
+    if workers is not None:
         raise ConfigError("--workers: a running scheduler's cluster has its own workers")
+    if dashboard is not None:
+        raise ConfigError("--dashboard: a running scheduler has its own dashboard")
+    if (match.group(1) == "tls") != (tls is not None):
+        raise ConfigError(
+            f"--scheduler {scheduler}: a tls:// scheduler needs --tls-ca-file and --tls-cert, "
+            "and they need a tls:// scheduler"
+        )
+    if tls is not None:
+        tls.check()
 
 
 # -- results ---------------------------------------------------------------------------------
@@ -612,22 +893,63 @@ def _check_out(out: Path, name: str) -> None:
             f"--out {out}: the folder is not empty and holds no {CAMPAIGN_FILE} "
             "(a campaign resumes only in its own folder)"
         )
-    found = safe_load_yaml(spec.read_text(encoding="utf-8"))
-    if not isinstance(found, dict) or found.get("name") != name:
-        other = found.get("name") if isinstance(found, dict) else None
-        raise ConfigError(f"--out {out}: holds the campaign {other!r}, not {name!r}")
-
-
-def _read_record(path: Path, run: Run) -> dict[str, Any] | None:
-    """The saved record of ``run``, or ``None`` if missing or not a record of this run."""
-    if not path.is_file():
-        return None
     try:
-        record = restore_floats(read_json(path))
-    except ConfigError:
-        return None
-    done = record.get("id") == run.id and record.get("termination") not in (None, "interrupted")
-    return record if done else None
+        found = read_data_file(spec, "campaign")
+    except ConfigError as exc:
+        raise ConfigError(
+            f"--out {out}: {exc} (it names the campaign of this folder: repair or delete it)"
+        ) from None
+    if found.get("name") != name:
+        raise ConfigError(f"--out {out}: holds the campaign {found.get('name')!r}, not {name!r}")
+
+
+class _Record(BaseModel):
+    """A finished run's record in ``results/`` (:meth:`Run.describe` and the outcome)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    id: str
+    group: str
+    variant: str | None
+    grid: dict[str, Any]
+    seed: int
+    overrides: dict[str, Any]
+    termination: Literal["completed", "non-finite state", "diverged", "controller error", "error"]
+    message: str
+    wall_time: float
+    metrics: dict[str, Any]
+
+
+def _checksum(data: Mapping[str, Any]) -> str:
+    """The SHA-256 of plain JSON data in canonical form (sorted keys)."""
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
+
+
+def _write_record(folder: Path, record: Mapping[str, Any]) -> None:
+    """Write a run's record with a checksum of its content."""
+    data = jsonable(record)
+    write_json(folder, f"{record['id']}.json", {**data, "checksum": _checksum(data)})
+
+
+def _read_record(path: Path, run: Run) -> tuple[dict[str, Any] | None, str | None]:
+    """The saved record of ``run``; else ``None`` and why the file there is not one
+    (``None`` if there is no file)."""
+    if not path.is_file():
+        return None, None
+    try:
+        data = read_json(path)
+    except ConfigError as exc:
+        return None, str(exc).removeprefix(f"{path}: ")
+    checksum = data.pop("checksum", None)  # records of quadmpc 0.2 have none
+    if checksum is not None and checksum != _checksum(data):
+        return None, "its checksum does not match its content"
+    try:
+        record = _Record.model_validate(restore_floats(data)).model_dump()
+    except ValidationError as exc:
+        return None, f"not a run's record ({format_validation_error(exc).splitlines()[0]})"
+    if record["id"] != run.id:
+        return None, f"the record of another run ({record['id']!r})"
+    return record, None
 
 
 def _grid_column(values: list[Any]) -> list[Any]:
@@ -644,7 +966,7 @@ def results_table(campaign: Campaign, records: Mapping[str, Mapping[str, Any]]) 
     Columns: ``id``, ``group``, ``variant``, one per grid axis (its dotted path), ``seed``,
     ``termination``, ``message``, ``wall_time``, then the metrics.
     """
-    done = [records[run.id] for run in campaign.runs() if run.id in records]
+    done = [records[run.id] for run in campaign.iter_runs() if run.id in records]
     grid = list(campaign.spec.grid)
     columns: dict[str, list[Any]] = {
         "id": [r["id"] for r in done],
@@ -705,6 +1027,10 @@ def run_campaign(
     scheduler: str | None = None,
     retry_errors: bool = False,
     progress: ProgressCallback | None = None,
+    *,
+    tls: TLSFiles | None = None,
+    dashboard: str | None = None,
+    report: Callable[[str], None] | None = None,
 ) -> pd.DataFrame:
     """Run a campaign's missing runs, record each as it finishes, rebuild the tables.
 
@@ -721,13 +1047,23 @@ def run_campaign(
     workers
         Processes of the local pool or of the local Dask cluster (default: the CPU count).
     scheduler
-        Address of a running Dask scheduler (``tcp://host:8786``); without it, ``dask``
-        starts a local cluster on the loopback interface. With ``save_runs``, its workers
-        must see ``out_dir``.
+        Address of a running Dask scheduler (``tcp://host:8786`` or ``tls://host:8786``),
+        which must answer within :data:`CONNECT_TIMEOUT`; without it, ``dask`` starts a
+        local cluster on the loopback interface, over TLS with throw-away certificates, so
+        that no other process can use it. With ``save_runs``, its workers must see
+        ``out_dir``.
     retry_errors
         Run again the runs recorded as ``error`` (by default they count as done).
     progress
         Called with (runs done, runs in total) before the first run and after each.
+    tls
+        The certificates to reach a ``tls://`` scheduler.
+    dashboard
+        Where the local Dask cluster serves its dashboard (``127.0.0.1:8787``); none if
+        None.
+    report
+        Called with a one-line message for each saved record (or saved run folder) that is
+        damaged; the run is then run again.
 
     Returns
     -------
@@ -742,40 +1078,58 @@ def run_campaign(
     KeyboardInterrupt
         Passed on after the tables are rebuilt from the runs finished so far.
     """
-    _check_executor(executor, workers, scheduler)
+    _check_executor(executor, workers, scheduler, tls, dashboard)
     out = Path(out_dir)
     _check_out(out, campaign.name)
     results = out / RESULTS_DIR
-    runs = {run.id: run for run in campaign.runs()}
+    save = campaign.spec.save_runs
     records: dict[str, dict[str, Any]] = {}
-    for run in runs.values():
-        record = _read_record(inside(results, f"{run.id}.json"), run)
+    for run in campaign.iter_runs():
+        path = inside(results, f"{run.id}.json")
+        record, problem = _read_record(path, run)
+        if record is not None and save:
+            record, problem = _check_saved_run(out / RUNS_DIR / run.id, record)
+        if problem is not None and report is not None:
+            report(f"{path}: {problem}; the run is run again")
         if record is not None and not (retry_errors and record["termination"] == "error"):
             records[run.id] = record
-    save = campaign.spec.save_runs
-    tasks: dict[str, Task] = {
-        run.id: (
-            run.scenario,
-            campaign.spec.metrics,
-            str(inside(out / RUNS_DIR, run.id)) if save else None,
-        )
-        for run in runs.values()
-        if run.id not in records
-    }
-    with _executor(executor, workers, scheduler, len(tasks)) as execute:
+    done = frozenset(records)
+    flying: dict[str, Run] = {}
+
+    def tasks() -> Iterator[tuple[str, Task]]:
+        for run in campaign.iter_runs():
+            if run.id not in done:
+                flying[run.id] = run
+                save_dir = str(inside(out / RUNS_DIR, run.id)) if save else None
+                yield run.id, (run.scenario, campaign.spec.metrics, save_dir)
+
+    total = len(campaign)
+    with _executor(executor, workers, scheduler, total - len(done), tls, dashboard) as execute:
         results.mkdir(parents=True, exist_ok=True)
         text = yaml.safe_dump(campaign.to_dict(), sort_keys=False, allow_unicode=True)
         write_text(out, CAMPAIGN_FILE, text)
-        finished = execute(tasks)
+        finished = execute(tasks())
         if progress is not None:
-            progress(len(records), len(runs))
+            progress(len(records), total)
         try:
             for run_id, outcome in finished:
-                record = {**runs[run_id].describe(), **outcome}
-                write_json(results, f"{run_id}.json", record)
+                record = {**flying.pop(run_id).describe(), **outcome}
+                _write_record(results, record)
                 records[run_id] = record
                 if progress is not None:
-                    progress(len(records), len(runs))
+                    progress(len(records), total)
         finally:
             table = _write_tables(out, campaign, records)
     return table
+
+
+def _check_saved_run(
+    folder: Path, record: dict[str, Any]
+) -> tuple[dict[str, Any] | None, str | None]:
+    """``record`` if the run's saved folder is whole, else ``None`` and what is wrong."""
+    try:
+        if verify_manifest(folder):
+            return record, None
+        return None, f"its saved folder {folder} is missing or incomplete"
+    except ConfigError as exc:
+        return None, f"its saved folder is damaged ({exc})"

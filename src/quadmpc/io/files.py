@@ -1,4 +1,4 @@
-"""Result files: one folder per run, every file written atomically.
+"""Result files: one folder per run, every file written atomically, checked when read.
 
 A saved run is a folder holding
 
@@ -9,43 +9,62 @@ A saved run is a folder holding
 * one Parquet file per further table of the result (``loops.parquet`` for a flight: one row
   per solve of every loop);
 * ``metrics.json`` — the kind of result, why the run stopped (``termination``, ``message``),
-  wall-clock timing, the figures of merit and the ``info`` that rebuilds the result;
-* the figures as PNG and PDF (:func:`save_figures`).
+  what the run could not do as written (``warnings``), wall-clock timing, the figures of
+  merit and the ``info`` that rebuilds the result;
+* the figures as PNG and PDF (:func:`save_figures`);
+* ``manifest.json``, written last — the size and SHA-256 of every other file, and a checksum
+  of itself (:func:`write_manifest`). :func:`load_result` checks every file against it
+  (:func:`verify_manifest`) and names any file that is missing or damaged.
 
 Every file is first written to a hidden temporary file in the same folder and then renamed
 over its final name (:func:`atomic_path`), so a file under a final name is always complete.
-A run that stops early (divergence, controller error) is saved like any other — its
-``metrics.json`` says why it stopped; :func:`write_failure` records an error that prevented
-saving the rest. File names are fixed by this module and checked to stay inside the folder.
+A whole run is written the same way (:class:`StagedFolder`): into a hidden sibling folder
+that then replaces the final folder at once, so replacing a run never mixes old and new
+files, and a failed replacement leaves the old run as it was. A run that stops early
+(divergence, controller error) is saved like any other — its ``metrics.json`` says why it
+stopped; :func:`write_failure` records an error that prevented saving the rest. File names
+are fixed by this module and checked to stay inside the folder.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
+import re
 import secrets
+import shutil
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from enum import Enum
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 import pandas as pd
 import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from quadmpc.adrc import LadrcResult
 from quadmpc.errors import ConfigError
-from quadmpc.io.scenario import Scenario, read_scenario_file, scenario_from_dict
-from quadmpc.result import RunResult
+from quadmpc.io.readers import MalformedError, load_json, read_text
+from quadmpc.io.scenario import (
+    Scenario,
+    format_validation_error,
+    read_data_file,
+    scenario_from_dict,
+)
+from quadmpc.result import RunResult, Termination
 from quadmpc.simulation import SimResult
 
 SCENARIO_FILE = "scenario.yaml"
 TIMESERIES_FILE = "timeseries.parquet"
 TIMESERIES_CSV = "timeseries.csv"
 METRICS_FILE = "metrics.json"
+MANIFEST_FILE = "manifest.json"
 FIGURE_FORMATS = ("png", "pdf")
+_CHUNK = 1 << 20  # bytes hashed at a time
 
 #: The result classes a saved folder can hold, by their ``kind``.
 RESULT_KINDS: dict[str, Any] = {cls.kind: cls for cls in (SimResult, LadrcResult)}
@@ -87,12 +106,12 @@ def write_text(folder: Path, name: str, text: str) -> Path:
     return final
 
 
-def _jsonable(value: Any) -> Any:
+def jsonable(value: Any) -> Any:
     """Plain JSON data: numpy scalars and arrays unwrapped, non-finite floats as strings."""
     if isinstance(value, Mapping):
-        return {str(k): _jsonable(v) for k, v in value.items()}
+        return {str(k): jsonable(v) for k, v in value.items()}
     if isinstance(value, list | tuple | np.ndarray):
-        return [_jsonable(v) for v in value]
+        return [jsonable(v) for v in value]
     if isinstance(value, np.generic):
         value = value.item()
     if isinstance(value, float) and not math.isfinite(value):
@@ -104,7 +123,7 @@ def _jsonable(value: Any) -> Any:
 
 def write_json(folder: Path, name: str, data: Mapping[str, Any]) -> Path:
     """Write ``data`` atomically as strict JSON (non-finite numbers as strings)."""
-    text = json.dumps(_jsonable(data), indent=2, ensure_ascii=False, allow_nan=False)
+    text = json.dumps(jsonable(data), indent=2, ensure_ascii=False, allow_nan=False)
     return write_text(folder, name, text + "\n")
 
 
@@ -156,8 +175,8 @@ def save_result(
     Returns
     -------
     list of Path
-        The files written, in order. The metrics file comes last, so a complete
-        ``metrics.json`` means the rest is complete too.
+        The files written, in order: the metrics file, then the manifest come last, so a
+        manifest means the rest is complete.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -168,7 +187,11 @@ def save_result(
         written.append(write_table(out_dir, TIMESERIES_CSV, series))
     for stem, table in result.tables().items():
         written.append(write_table(out_dir, f"{stem}.parquet", table))
-    written.append(write_json(out_dir, METRICS_FILE, status_record(result)))
+    record = status_record(result)
+    if scenario is not None:
+        record["warnings"] = scenario.warnings()
+    written.append(write_json(out_dir, METRICS_FILE, record))
+    written.append(write_manifest(out_dir))
     return written
 
 
@@ -181,7 +204,8 @@ def write_failure(
 ) -> Path:
     """Record in ``metrics.json`` that a run stopped on ``error`` during ``stage``.
 
-    Files already saved stay; the scenario is (re)written so the folder says what was run.
+    Files already saved stay; the scenario is (re)written so the folder says what was run,
+    and the manifest covers what is there.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -194,7 +218,9 @@ def write_failure(
         "message": f"stopped during {stage}: {reason}",
         "metrics": {},
     }
-    return write_json(out_dir, METRICS_FILE, record)
+    written = write_json(out_dir, METRICS_FILE, record)
+    write_manifest(out_dir)
+    return written
 
 
 def save_figures(figures: Mapping[str, Any], out_dir: Path) -> list[Path]:
@@ -210,17 +236,175 @@ def save_figures(figures: Mapping[str, Any], out_dir: Path) -> list[Path]:
     return written
 
 
+# -- manifests -------------------------------------------------------------------------------
+class _Entry(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    bytes: Annotated[int, Field(ge=0)]
+    sha256: Annotated[str, Field(pattern=r"^[0-9a-f]{64}$")]
+
+
+class _Manifest(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    format: int
+    files: dict[str, _Entry]
+    checksum: Annotated[str, Field(pattern=r"^[0-9a-f]{64}$")]
+
+
+_MANIFEST_FORMAT = 1
+_PLAIN_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        while chunk := fh.read(_CHUNK):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def _manifest_checksum(files: Mapping[str, Any]) -> str:
+    """The SHA-256 of the file list, as canonical JSON (what protects the manifest)."""
+    text = json.dumps({"format": _MANIFEST_FORMAT, "files": files}, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def write_manifest(folder: Path) -> Path:
+    """Write ``manifest.json``: the size and SHA-256 of every file of ``folder``.
+
+    Every regular file directly in the folder is listed except hidden ones (temporaries)
+    and the manifest itself; the manifest carries a checksum of its list. Write it after
+    the files it covers, and again after adding or replacing any.
+    """
+    folder = Path(folder)
+    files = {
+        path.name: {"bytes": path.stat().st_size, "sha256": _sha256(path)}
+        for path in sorted(folder.iterdir())
+        if path.is_file() and _PLAIN_NAME.match(path.name) and path.name != MANIFEST_FILE
+    }
+    record = {"format": _MANIFEST_FORMAT, "files": files, "checksum": _manifest_checksum(files)}
+    return write_json(folder, MANIFEST_FILE, record)
+
+
+def verify_manifest(folder: Path) -> bool:
+    """Check every file ``manifest.json`` lists: present, of its size and SHA-256.
+
+    Returns
+    -------
+    bool
+        True if the folder has a manifest and every file matches; False if it has none (a
+        folder of an older version, or a run that stopped before saving).
+
+    Raises
+    ------
+    ConfigError
+        Naming each file that is missing or damaged (the manifest itself included).
+    """
+    folder = Path(folder)
+    path = folder / MANIFEST_FILE
+    if not path.is_file():
+        return False
+    try:
+        manifest = _Manifest.model_validate(load_json(read_text(path)))
+    except (OSError, MalformedError, ValidationError) as exc:
+        reason = format_validation_error(exc) if isinstance(exc, ValidationError) else exc
+        raise ConfigError(f"{path}: damaged ({' '.join(str(reason).split())})") from None
+    listed = {name: entry.model_dump() for name, entry in manifest.files.items()}
+    if manifest.checksum != _manifest_checksum(listed) or not all(map(_PLAIN_NAME.match, listed)):
+        raise ConfigError(f"{path}: damaged (its checksum does not match its content)")
+    damaged = []
+    for name, entry in manifest.files.items():
+        file = folder / name
+        if not file.is_file():
+            damaged.append(f"{name} (missing)")
+        elif file.stat().st_size != entry.bytes:
+            damaged.append(f"{name} ({file.stat().st_size} bytes, the manifest says {entry.bytes})")
+        elif _sha256(file) != entry.sha256:
+            damaged.append(f"{name} (its SHA-256 differs from the manifest's)")
+    if damaged:
+        raise ConfigError(f"{folder}: damaged files: {', '.join(damaged)}")
+    return True
+
+
+# -- whole folders -------------------------------------------------------------------------
+class StagedFolder:
+    """A folder written in a hidden sibling, then put in place as a whole.
+
+    ``StagedFolder(final).path`` is a new, empty hidden folder next to ``final``
+    (``.<name>.<random>.tmp``). :meth:`publish` renames it to ``final``; if ``final``
+    exists, it is first moved aside and removed only once the new folder is in place (and
+    put back if that fails). :meth:`discard` removes the staged folder. Nothing under
+    ``final`` is ever a mixture of two runs.
+
+    Raises
+    ------
+    ConfigError
+        If the staged folder cannot be created (the message names ``final``).
+    """
+
+    def __init__(self, final: Path) -> None:
+        self.final = Path(final).absolute()
+        self.path = self.final.with_name(f".{self.final.name}.{secrets.token_hex(6)}.tmp")
+        try:
+            self.final.parent.mkdir(parents=True, exist_ok=True)
+            self.path.mkdir()
+        except OSError as exc:
+            raise ConfigError(
+                f"--out {final}: cannot create a folder there ({exc.strerror or exc})"
+            ) from None
+
+    def publish(self) -> Path:
+        """Put the staged folder in place of ``final``; return ``final``."""
+        if not self.final.exists():
+            os.rename(self.path, self.final)
+            return self.final
+        old = self.final.with_name(f".{self.final.name}.{secrets.token_hex(6)}.old")
+        os.rename(self.final, old)
+        try:
+            os.rename(self.path, self.final)
+        except BaseException:
+            os.rename(old, self.final)
+            raise
+        shutil.rmtree(old, ignore_errors=True)
+        return self.final
+
+    def discard(self) -> None:
+        """Remove the staged folder and everything in it."""
+        shutil.rmtree(self.path, ignore_errors=True)
+
+
 # -- reading ---------------------------------------------------------------------------------
 def read_json(path: Path) -> dict[str, Any]:
+    """A JSON object from a file, read strictly (:mod:`quadmpc.io.readers`).
+
+    Raises
+    ------
+    ConfigError
+        Naming the file: unreadable, not UTF-8, malformed or too large, or not an object.
+    """
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        data = load_json(read_text(path))
     except OSError as exc:
-        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
-    except json.JSONDecodeError as exc:
+        raise ConfigError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    except MalformedError as exc:
         raise ConfigError(f"{path}: malformed JSON: {exc}") from None
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: expected a JSON object")
     return data
+
+
+class _Status(BaseModel):
+    """What :func:`load_result` needs of a finished run's ``metrics.json``."""
+
+    model_config = ConfigDict(extra="allow")
+
+    kind: str
+    termination: Termination
+    message: str
+    metrics: dict[str, Any]
+    info: dict[str, Any]
+    timing: dict[str, float] = Field(default_factory=dict)
 
 
 def _read_table(path: Path) -> pd.DataFrame:
@@ -232,23 +416,26 @@ def _read_table(path: Path) -> pd.DataFrame:
 def load_result(folder: Path) -> RunResult:
     """Rebuild a saved run from its folder, without simulating.
 
+    The files are first checked against the folder's manifest (:func:`verify_manifest`).
     The returned result carries the saved metrics, termination and message.
 
     Raises
     ------
     ConfigError
-        If the folder is not a saved run (missing or malformed files).
+        If the folder is not a saved run (missing, damaged or malformed files; the message
+        names them).
     """
     folder = Path(folder)
     if not folder.is_dir():
         raise ConfigError(f"{folder}: no such folder")
     if not (folder / METRICS_FILE).is_file():
         raise ConfigError(f"{folder}: not a saved run (no {METRICS_FILE})")
+    verify_manifest(folder)
     try:
         return _load_result(folder)
     except ConfigError:
         raise
-    except (OSError, ValueError, KeyError, TypeError, IndexError) as exc:
+    except Exception as exc:  # whatever rebuilding a result from foreign files raises
         raise ConfigError(
             f"{folder}: not a readable saved run ({type(exc).__name__}: {exc})"
         ) from None
@@ -256,28 +443,35 @@ def load_result(folder: Path) -> RunResult:
 
 def _load_result(folder: Path) -> RunResult:
     """:func:`load_result` once the folder is known to hold a metrics file."""
-    status = restore_floats(read_json(folder / METRICS_FILE))
-    if status.get("termination") == "error":
-        raise ConfigError(f"{folder}: the run did not finish ({status.get('message')})")
-    kind = status.get("kind")
+    data = restore_floats(read_json(folder / METRICS_FILE))
+    if data.get("termination") == "error":
+        raise ConfigError(f"{folder}: the run did not finish ({data.get('message')})")
+    kind = data.get("kind")
     if kind not in RESULT_KINDS:
         raise ConfigError(f"{folder}: unknown result kind {kind!r}")
+    try:
+        status = _Status.model_validate(data).model_dump()
+    except ValidationError as exc:
+        first = format_validation_error(exc).splitlines()[0]
+        raise ConfigError(f"{folder / METRICS_FILE}: not a run's record ({first})") from None
     tables = {
         path.stem: _read_table(path)
         for path in sorted(folder.glob("*.parquet"))
         if path.name != TIMESERIES_FILE
     }
     series = _read_table(folder / TIMESERIES_FILE)
+    if series.empty:
+        raise ConfigError(f"{folder / TIMESERIES_FILE}: holds no samples")
     return RESULT_KINDS[kind].from_saved(status["info"], series, tables, status)
 
 
 def load_scenario_of(folder: Path) -> Scenario:
     """The scenario a saved run was made from (its ``scenario.yaml``)."""
-    return scenario_from_dict(read_scenario_file(Path(folder) / SCENARIO_FILE))
+    return scenario_from_dict(read_data_file(Path(folder) / SCENARIO_FILE))
 
 
 def restore_floats(value: Any) -> Any:
-    """Undo :func:`_jsonable`'s strings for non-finite floats."""
+    """Undo :func:`jsonable`'s strings for non-finite floats."""
     if isinstance(value, dict):
         return {k: restore_floats(v) for k, v in value.items()}
     if isinstance(value, list):

@@ -15,23 +15,29 @@ overrides address any field by its dotted path (``controller.loops.x.N=20``).
 from __future__ import annotations
 
 import copy
+import functools
 import inspect
 import math
+import operator
 import re
-import tomllib
-from collections.abc import Callable, Mapping
+import reprlib
+import types
+import typing
+from collections.abc import Callable, Mapping, Sequence
 from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-import yaml
 from pydantic import (
+    AfterValidator,
     BaseModel,
     BeforeValidator,
     ConfigDict,
     Field,
     ValidationError,
+    create_model,
+    model_serializer,
     model_validator,
 )
 
@@ -49,6 +55,7 @@ from quadmpc.control import (
 )
 from quadmpc.control.loops import check_loop
 from quadmpc.errors import ConfigError, ParameterError
+from quadmpc.io.readers import PARSERS, MalformedError, check_shape, read_text
 from quadmpc.model import QuadParams, Quadrotor
 from quadmpc.references import ReferenceLike, make_reference
 from quadmpc.simulation import (
@@ -64,24 +71,15 @@ from quadmpc.simulation.disturbances import Disturbance
 
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]*$"
 MAX_PLANT_STEPS = 1e7  # a 2.8 h flight at 1 ms; its log is about 2.6 GB
+MAX_LADRC_STEPS = 200_000
+"""Most samples of one LADRC run (20 times the thesis' longest; about a minute)."""
+MAX_LADRC_MAGNITUDE = 1e6
+"""Largest magnitude of an LADRC experiment's parameter, and smallest of a non-zero one."""
+MAX_FAMILY = 20
+"""Most processes of a robustness family."""
+SCENARIO_SUFFIXES = (".yaml", ".yml", ".toml")
 _UNITS = {"deg": math.pi / 180, "deg/s": math.pi / 180, "rad": 1.0, "rad/s": 1.0}
-
-
-class _SafeLoader(yaml.SafeLoader):
-    """PyYAML's safe loader, also reading YAML 1.2 floats such as ``1e9`` (YAML 1.1 reads
-    a float without a dot as a string)."""
-
-
-_SafeLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)[eE][-+]?[0-9]+$"),
-    list("-+0123456789."),
-)
-
-
-def safe_load_yaml(text: str) -> Any:
-    """Parse YAML with the safe loader (no Python object tags), YAML 1.2 floats included."""
-    return yaml.load(text, Loader=_SafeLoader)  # a SafeLoader subclass: no object tags
+_REFERENCE_SAMPLES = 100_001  # where the reference is checked against the loops' bounds
 
 
 def _quantity(value: Any) -> Any:
@@ -101,34 +99,101 @@ def _quantity(value: Any) -> Any:
 
 Quantity = Annotated[float, BeforeValidator(_quantity), Field(allow_inf_nan=False)]
 PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+Text = Annotated[str, Field(max_length=1000)]
+
+
+def _bounded(value: Any) -> Any:
+    """Refuse plain data too deep or too large (a free-form block's guard)."""
+    try:
+        check_shape(value)
+    except MalformedError as exc:
+        raise ValueError(str(exc)) from None
+    return value
+
+
+#: A free-form block handed to a builder that checks its names and values itself.
+FreeForm = Annotated[dict[str, Any], BeforeValidator(_bounded)]
 
 
 class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
-def _with_fields(params: QuadParams, changes: Mapping[str, Any]) -> QuadParams:
-    """``params`` with some fields changed (lists accepted for ``drag``), validated."""
-    over = dict(changes)
-    if isinstance(over.get("drag"), list):
-        over["drag"] = tuple(over["drag"])
-    return params.replace(**over)
+def _field_type(annotation: Any) -> Any:
+    """The schema type of a :class:`~quadmpc.model.QuadParams` field: finite numbers,
+    bounded text; the dataclass checks the ranges."""
+    if annotation is float:
+        return Annotated[float, Field(allow_inf_nan=False)]
+    if annotation is str:
+        return Text
+    if typing.get_origin(annotation) is tuple:
+        return tuple[tuple(_field_type(a) for a in typing.get_args(annotation))]
+    return annotation
+
+
+class _SetFields(_Model):
+    """A block of optional fields, written out with the fields that are set only."""
+
+    @model_serializer(mode="wrap")
+    def _set_only(self, handler: Any) -> dict[str, Any]:
+        return {k: v for k, v in handler(self).items() if v is not None}
+
+
+#: Any fields of :class:`~quadmpc.model.QuadParams`, typed; unset ones (``None``) are kept.
+VehicleFields = create_model(
+    "VehicleFields",
+    __base__=_SetFields,
+    **{
+        name: (_field_type(annotation) | None, None)
+        for name, annotation in typing.get_type_hints(QuadParams).items()
+        if not name.startswith("_")
+    },
+)
+
+
+def _with_fields(params: QuadParams, fields: BaseModel, where: str) -> QuadParams:
+    """``params`` with the set ``fields`` changed; an invalid value names ``where.field``."""
+    changes = {k: getattr(fields, k) for k in fields.model_fields_set}
+    try:
+        return params.replace(**{k: v for k, v in changes.items() if v is not None})
+    except ParameterError as exc:
+        raise ValueError(str(exc).replace("QuadParams.", f"{where}.", 1)) from None
+
+
+def _can_hover(params: QuadParams, fields: BaseModel, where: str, what: str) -> None:
+    """Refuse a vehicle that cannot hover, naming the first of its changed fields that
+    sets the thrust balance."""
+    try:
+        Quadrotor(params).hover()
+    except ParameterError:
+        changed = [k for k in ("mass", "g", "kf", "w_max", "w_min") if k in fields.model_fields_set]
+        field = f"{where}.{changed[0]}" if changed else where
+        weight, thrust = params.mass * params.g, 4 * params.kf * params.w_max
+        raise ValueError(
+            f"{field}: {what} cannot hover: its weight {weight:.4g} N is more than its "
+            f"largest thrust {thrust:.4g} N (4·kf·w_max)"
+        ) from None
 
 
 class VehicleConfig(_Model):
     """Vehicle preset and field overrides (see :class:`~quadmpc.params.QuadParams`)."""
 
     preset: str = "thesis"
-    overrides: dict[str, Any] = Field(default_factory=dict)
+    overrides: VehicleFields = Field(default_factory=VehicleFields)
+    """Fields of :class:`~quadmpc.model.QuadParams` to change, e.g. ``{mass: 8.8}``."""
 
     @model_validator(mode="after")
     def _check(self) -> VehicleConfig:
-        self.params()  # raises a ParameterError naming the field
+        _can_hover(self.params(), self.overrides, "overrides", "the vehicle")
         return self
 
     def params(self) -> QuadParams:
         """The validated vehicle parameters."""
-        return _with_fields(QuadParams.preset(self.preset), self.overrides)
+        try:
+            preset = QuadParams.preset(self.preset)
+        except ParameterError as exc:
+            raise ValueError(f"preset: {exc}") from None
+        return _with_fields(preset, self.overrides, "overrides")
 
 
 class SensorConfig(_Model):
@@ -174,7 +239,7 @@ class PlantConfig(_Model):
 
     dt: PosFloat = 0.001
     """RK4 step of the plant (s)."""
-    mismatch: dict[str, Any] = Field(default_factory=dict)
+    mismatch: VehicleFields = Field(default_factory=VehicleFields)
     """Vehicle fields that differ in the simulated plant only (e.g. ``{mass: 8.8}``): the
     controllers keep the nominal ``vehicle`` model."""
     max_distance: PosFloat = 1000.0
@@ -289,8 +354,8 @@ class ControllerConfig(_Model):
             return data
         data = dict(data)
         arch = data.get("architecture", "siso")
-        if arch not in ("siso", "cascade"):
-            return data  # the Literal check reports it
+        if not isinstance(arch, str) or arch not in ("siso", "cascade"):
+            return {**data, "loops": {}}  # the Literal check reports it; no loops to merge
         loops = {name: settings_to_dict(loop) for name, loop in thesis_loops(arch).items()}
         given = data.get("loops") or {}
         if not isinstance(given, Mapping):
@@ -364,8 +429,8 @@ class QuadrotorScenario(_Model):
 
     kind: Literal["quadrotor"] = "quadrotor"
     name: Annotated[str, Field(pattern=NAME_PATTERN, max_length=100)]
-    description: str = ""
-    figure: str | None = None
+    description: Text = ""
+    figure: Text | None = None
     """The thesis figure(s) this scenario reproduces, e.g. ``"4.13"``."""
     duration: PosFloat
     seed: Annotated[int, Field(ge=0, strict=True)] = 0
@@ -373,12 +438,12 @@ class QuadrotorScenario(_Model):
     plant: PlantConfig = Field(default_factory=PlantConfig)
     sensors: SensorsConfig = Field(default_factory=SensorsConfig)
     controller: ControllerConfig = Field(default_factory=lambda: ControllerConfig(loops={}))
-    reference: dict[str, Any]
+    reference: FreeForm
     """``kind`` plus that kind's parameters (see :mod:`quadmpc.references`)."""
-    disturbances: list[dict[str, Any]] = Field(default_factory=list)
+    disturbances: Annotated[list[FreeForm], Field(max_length=100)] = Field(default_factory=list)
     """Each ``kind`` plus parameters (see :mod:`quadmpc.simulation.disturbances`)."""
     initial: InitialConfig = Field(default_factory=InitialConfig)
-    faults: list[MotorFaultConfig] = Field(default_factory=list)
+    faults: Annotated[list[MotorFaultConfig], Field(max_length=100)] = Field(default_factory=list)
     """Motor faults of the plant (the controllers are not told)."""
 
     @model_validator(mode="after")
@@ -389,7 +454,7 @@ class QuadrotorScenario(_Model):
                 f"duration: {self.duration:g} s at plant.dt = {self.plant.dt:g} s is {steps:.3g} "
                 f"plant steps; at most {MAX_PLANT_STEPS:.0e} (the log takes ~260 bytes a step)"
             )
-        self.plant_params()
+        _can_hover(self.plant_params(), self.plant.mismatch, "plant.mismatch", "the plant")
         self.make_reference()
         self.make_disturbances()
         quad = Quadrotor(self.vehicle.params())
@@ -402,7 +467,28 @@ class QuadrotorScenario(_Model):
 
     def plant_params(self) -> QuadParams:
         """The simulated vehicle: the nominal one with ``plant.mismatch`` applied."""
-        return _with_fields(self.vehicle.params(), self.plant.mismatch)
+        return _with_fields(self.vehicle.params(), self.plant.mismatch, "plant.mismatch")
+
+    def warnings(self) -> list[str]:
+        """What the run will not do as written: reference positions outside the position
+        bounds of a loop, which hold the vehicle inside them (one line each)."""
+        times = np.linspace(0.0, self.duration, _REFERENCE_SAMPLES)
+        pos = self.make_reference().sample(times).pos
+        out = []
+        for name, loop in self.controller.loops.items():
+            for axis, values in zip("xyz", pos.T, strict=True):
+                if axis not in loop.bounds:
+                    continue
+                lo, hi = loop.bounds[axis]
+                beyond = np.maximum(values - hi, lo - values)
+                k = int(np.argmax(beyond))
+                if beyond[k] > 0:
+                    out.append(
+                        f"reference: {axis} = {values[k]:g} m at t = {times[k]:g} s is outside "
+                        f"controller.loops.{name}.bounds.{axis} = [{lo:g}, {hi:g}] m; the "
+                        "loop keeps the vehicle inside its bounds, so it cannot follow"
+                    )
+        return out
 
     def make_plant(self) -> Plant:
         """The simulated vehicle with its faults."""
@@ -475,31 +561,115 @@ class QuadrotorScenario(_Model):
         return self.model_dump(mode="json")
 
 
+def _ladrc_number(value: float) -> float:
+    """Refuse NaN, and finite magnitudes beyond :data:`MAX_LADRC_MAGNITUDE` or below its
+    inverse (other than 0): such a loop only overflows."""
+    if math.isnan(value):
+        raise ValueError("expected a number")
+    if (
+        math.isfinite(value)
+        and value != 0
+        and not (1 / MAX_LADRC_MAGNITUDE <= abs(value) <= MAX_LADRC_MAGNITUDE)
+    ):
+        raise ValueError(
+            f"expected 0 or a magnitude between {1 / MAX_LADRC_MAGNITUDE:g} and "
+            f"{MAX_LADRC_MAGNITUDE:g}"
+        )
+    return value
+
+
+def _experiment_type(annotation: Any, default: Any) -> Any:
+    """The schema type of an experiment's parameter: numbers bounded by
+    :func:`_ladrc_number` (infinite only where the default is), sequences of at most
+    :data:`MAX_FAMILY` values; the experiment checks the ranges."""
+    origin = typing.get_origin(annotation)
+    if annotation is float:
+        infinite = isinstance(default, float) and math.isinf(default)
+        return Annotated[float, Field(allow_inf_nan=infinite), AfterValidator(_ladrc_number)]
+    if origin in (typing.Union, types.UnionType):
+        members = [_experiment_type(a, default) for a in typing.get_args(annotation)]
+        return functools.reduce(operator.or_, members)
+    if origin is Sequence:
+        (item,) = typing.get_args(annotation)
+        return Annotated[
+            list[_experiment_type(item, None)], Field(min_length=1, max_length=MAX_FAMILY)
+        ]
+    return annotation
+
+
+class _ExperimentParams(_Model):
+    """The keyword parameters of an LADRC experiment, at most :data:`MAX_LADRC_STEPS`
+    samples long."""
+
+    @model_validator(mode="after")
+    def _samples(self) -> _ExperimentParams:
+        t_end = getattr(self, "t_end", None)
+        step, name = (self.Ts, "Ts") if hasattr(self, "Ts") else (getattr(self, "dt", None), "dt")
+        if t_end is not None and step is not None and t_end > 0 and step > 0:
+            samples = t_end / step
+            if samples > MAX_LADRC_STEPS:
+                raise ValueError(
+                    f"t_end: {t_end:g} s in steps of {name} = {step:g} s is {samples:.3g} "
+                    f"samples; at most {MAX_LADRC_STEPS}"
+                )
+        return self
+
+
+def _experiment_model(name: str, experiment: Callable[..., Any]) -> type[BaseModel]:
+    """A schema of ``experiment``'s keyword parameters, from its signature."""
+    fields = {
+        p.name: (
+            _experiment_type(p.annotation, p.default),
+            ... if p.default is inspect.Parameter.empty else p.default,
+        )
+        for p in inspect.signature(experiment, eval_str=True).parameters.values()
+    }
+    return create_model(f"{name.title()}Params", __base__=_ExperimentParams, **fields)
+
+
+#: The parameter schema of each experiment of :data:`quadmpc.adrc.EXPERIMENTS`.
+EXPERIMENT_PARAMS = {name: _experiment_model(name, fn) for name, fn in EXPERIMENTS.items()}
+
+
 class LadrcScenario(_Model):
     """A thesis Chapter 4 LADRC experiment on the second-order process (4.12)."""
 
     kind: Literal["ladrc"]
     name: Annotated[str, Field(pattern=NAME_PATTERN, max_length=100)]
-    description: str = ""
-    figure: str | None = None
+    description: Text = ""
+    figure: Text | None = None
     experiment: Literal["continuous", "discrete", "robustness"]
     params: dict[str, Any] = Field(default_factory=dict)
-    """Keyword arguments of the experiment in :data:`quadmpc.adrc.EXPERIMENTS`."""
-    seed: Annotated[int, Field(ge=0)] = 0
+    """Keyword arguments of the experiment in :data:`quadmpc.adrc.EXPERIMENTS` (the
+    given ones; :data:`EXPERIMENT_PARAMS` types them)."""
+    seed: Annotated[int, Field(ge=0, strict=True)] = 0
 
-    @model_validator(mode="after")
-    def _check_params(self) -> LadrcScenario:
+    @model_validator(mode="before")
+    @classmethod
+    def _typed_params(cls, data: Any) -> Any:
+        if not isinstance(data, Mapping) or not isinstance(data.get("experiment"), str):
+            return data  # the field checks report it
+        schema = EXPERIMENT_PARAMS.get(data["experiment"])
+        if schema is None:
+            return data
         try:
-            inspect.signature(EXPERIMENTS[self.experiment]).bind(**self.params)
-        except TypeError as exc:
-            raise ValueError(f"params: {exc} for experiment {self.experiment!r}") from None
-        return self
+            typed = schema.model_validate(data.get("params", {}))
+        except ValidationError as exc:
+            (path, msg), *more = validation_errors(exc)
+            also = f" (and {len(more)} more errors)" if more else ""
+            raise ValueError(f"{'.'.join(filter(None, ('params', path)))}: {msg}{also}") from None
+        return {**data, "params": typed.model_dump(exclude_unset=True)}
+
+    def warnings(self) -> list[str]:
+        """None: the parameters say all there is to an experiment."""
+        return []
 
     def run(self, progress: Callable[[float], None] | None = None) -> LadrcResult:
         """Run the experiment (:data:`quadmpc.adrc.EXPERIMENTS`)."""
         try:
-            result = EXPERIMENTS[self.experiment](**self.params)
-        except (ParameterError, TypeError) as exc:
+            with np.errstate(all="ignore"):  # an unstable loop overflows; it is reported
+                result = EXPERIMENTS[self.experiment](**self.params)
+        except ParameterError as exc:
             raise ConfigError(f"params: {exc}") from None
         return result.named(self.name, figure=self.figure)
 
@@ -515,23 +685,36 @@ Scenario = QuadrotorScenario | LadrcScenario
 _FIELD_PREFIX = re.compile(r"^([A-Za-z_][\w\[\]]*(?:\.[\w\[\]]+)*): (.*)$", re.DOTALL)
 
 
-def format_validation_error(exc: ValidationError) -> str:
-    """One line per error: the field's dotted path, the message, the offending value.
+_SHOWN = reprlib.Repr()  # keyword arguments need Python 3.12
+_SHOWN.maxstring = _SHOWN.maxother = 60
+_SHOWN.maxlong = 40
+short_repr = _SHOWN.repr
+"""``repr`` shortened for a one-line message."""
+
+
+def validation_errors(exc: ValidationError) -> list[tuple[str, str]]:
+    """Each error as its field's dotted path and its message with the offending value.
 
     A validator's message that starts with a field name (``"N: expected …"``, from the
-    settings classes) is joined to the path (``controller.loops.x.N: expected …``).
+    settings classes) is joined to the path (``controller.loops.x.N: expected …``); a long
+    value is shown shortened.
     """
-    lines = []
+    out = []
     for err in exc.errors():
         path = ".".join(str(p) for p in err["loc"] if not str(p).startswith("function-"))
         msg = err["msg"].removeprefix("Value error, ")
         field = _FIELD_PREFIX.match(msg)
-        if path and field:
-            path, msg = f"{path}.{field.group(1)}", field.group(2)
+        if field:
+            path, msg = ".".join(filter(None, (path, field.group(1)))), field.group(2)
         got = err.get("input")
-        shown = "" if isinstance(got, dict | list) else f" (got {got!r})"
-        lines.append(f"{path}: {msg}{shown}" if path else f"{msg}{shown}")
-    return "\n".join(lines)
+        shown = "" if isinstance(got, dict | list) else f" (got {short_repr(got)})"
+        out.append((path, f"{msg}{shown}"))
+    return out
+
+
+def format_validation_error(exc: ValidationError) -> str:
+    """One line per error: the field's dotted path, the message, the offending value."""
+    return "\n".join(f"{path}: {msg}" if path else msg for path, msg in validation_errors(exc))
 
 
 def scenario_from_dict(data: Mapping[str, Any]) -> Scenario:
@@ -548,21 +731,27 @@ def scenario_from_dict(data: Mapping[str, Any]) -> Scenario:
         raise ConfigError(str(exc)) from None
 
 
-def read_scenario_file(path: Path) -> dict[str, Any]:
-    """Read a YAML or TOML file with a safe loader (no Python object tags)."""
+def read_data_file(path: Path, what: str = "scenario") -> dict[str, Any]:
+    """Read a YAML or TOML file of plain data with the strict readers of
+    :mod:`quadmpc.io.readers` (UTF-8, bounded, safe loader, no repeated keys).
+
+    Raises
+    ------
+    ConfigError
+        Naming the file: unreadable, of another type, not UTF-8, malformed, or not a mapping.
+    """
     suffix = path.suffix.lower()
+    if suffix not in SCENARIO_SUFFIXES:
+        raise ConfigError(f"{path}: unknown {what} file type {suffix!r} (use .yaml or .toml)")
     try:
-        text = path.read_text(encoding="utf-8")
+        text = read_text(path)
     except OSError as exc:
-        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
+        raise ConfigError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    except MalformedError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
     try:
-        if suffix == ".toml":
-            data = tomllib.loads(text)
-        elif suffix in (".yaml", ".yml"):
-            data = safe_load_yaml(text)
-        else:
-            raise ConfigError(f"{path}: unknown scenario file type {suffix!r} (use .yaml or .toml)")
-    except (yaml.YAMLError, tomllib.TOMLDecodeError) as exc:
+        data = PARSERS[suffix](text)
+    except MalformedError as exc:
         raise ConfigError(f"{path}: malformed file: {exc}") from None
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: expected a mapping at the top level")
@@ -582,7 +771,7 @@ def list_scenarios() -> list[dict[str, str]]:
 
     for entry in sorted(_preset_dir().iterdir(), key=natural):
         if entry.name.endswith((".yaml", ".toml")):
-            data = read_scenario_file(Path(str(entry)))
+            data = read_data_file(Path(str(entry)))
             out.append(
                 {
                     "name": data.get("name", ""),
@@ -596,7 +785,7 @@ def list_scenarios() -> list[dict[str, str]]:
 
 def _resolve(name_or_path: str | Path) -> Path:
     path = Path(name_or_path)
-    if path.suffix.lower() in (".yaml", ".yml", ".toml"):
+    if path.suffix.lower() in SCENARIO_SUFFIXES:
         if not path.is_file():
             raise ConfigError(f"{path}: no such scenario file")
         return path
@@ -628,7 +817,8 @@ def set_path(data: dict[str, Any], dotted: str, value: Any) -> None:
         last = i == len(parts) - 1
         where = ".".join(parts[: i + 1])
         if isinstance(node, list):
-            if not part.isdigit() or int(part) >= len(node):
+            index_ok = part.isascii() and part.isdigit() and len(part) < 10
+            if not index_ok or int(part) >= len(node):
                 raise ConfigError(f"override {dotted!r}: {where} is not an index of the list")
             if last:
                 node[int(part)] = value
@@ -643,6 +833,19 @@ def set_path(data: dict[str, Any], dotted: str, value: Any) -> None:
                 node = node[part]
         else:
             raise ConfigError(f"override {dotted!r}: {where} is not a mapping or list")
+
+
+def read_scenario(name_or_path: str | Path) -> dict[str, Any]:
+    """The plain data of a preset (by name) or a scenario file (by path), not validated."""
+    return read_data_file(_resolve(name_or_path))
+
+
+def scenario_with(data: Mapping[str, Any], overrides: Mapping[str, Any]) -> Scenario:
+    """Validate a copy of ``data`` with dotted-path ``overrides`` applied (:func:`set_path`)."""
+    data = copy.deepcopy(dict(data))
+    for dotted, value in overrides.items():
+        set_path(data, dotted, value)
+    return scenario_from_dict(data)
 
 
 def load_scenario(
@@ -662,9 +865,6 @@ def load_scenario(
         More overrides; ``__`` stands for ``.`` (``duration=5``,
         ``controller__estimator__kind="eso"``).
     """
-    data = copy.deepcopy(read_scenario_file(_resolve(name_or_path)))
     merged = dict(overrides or {})
     merged.update({k.replace("__", "."): v for k, v in kw.items()})
-    for dotted, value in merged.items():
-        set_path(data, dotted, value)
-    return scenario_from_dict(data)
+    return scenario_with(read_scenario(name_or_path), merged)
