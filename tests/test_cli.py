@@ -30,6 +30,7 @@ DATA_FILES = (
     "timeseries.csv",
     "loops.parquet",
     "metrics.json",
+    "manifest.json",
 )
 
 
@@ -255,10 +256,12 @@ def test_an_error_while_saving_leaves_no_partial_file(tmp_path, monkeypatch):
     result = CliRunner().invoke(cli.app, ["run", "thesis-fig-4.13", "--set", "duration=1",
                                           "--no-plot", "--out", str(out)])  # fmt: skip
     monkeypatch.setattr(pd.DataFrame, "to_parquet", real)
-    assert result.exit_code != 0
-    assert isinstance(result.exception, OSError)
+    assert result.exit_code == 1
+    assert "error: saving failed: No space left on device" in result.output
+    assert "Traceback" not in result.output
     # Nothing half-written under a final name, no temporary left over.
-    assert _listing(out) == ["metrics.json", "scenario.yaml"]
+    assert _listing(out) == ["manifest.json", "metrics.json", "scenario.yaml"]
+    assert _listing(tmp_path) == ["run"]
     record = json.loads((out / "metrics.json").read_text())
     assert record["termination"] == "error"
     assert "saving" in record["message"] and "No space left on device" in record["message"]
@@ -277,11 +280,11 @@ def test_an_error_during_the_simulation_is_recorded(tmp_path, monkeypatch, error
     out = tmp_path / "run"
     result = CliRunner().invoke(cli.app, ["run", "thesis-fig-4.13", "--out", str(out)])
     assert result.exit_code == code
-    assert _listing(out) == ["metrics.json", "scenario.yaml"]
+    assert _listing(out) == ["manifest.json", "metrics.json", "scenario.yaml"]
     record = json.loads((out / "metrics.json").read_text())
     assert record["termination"] == "error"
     assert record["message"].startswith("stopped during simulation: " + type(error).__name__)
-    assert "recorded in" in result.output
+    assert f"what was done is saved in {out}" in result.output
 
 
 def test_progress_bar_only_for_runs_longer_than_the_delay(monkeypatch):
@@ -337,13 +340,22 @@ def test_show_on_a_corrupted_run_is_a_clear_error(tmp_path):
     (out / "timeseries.parquet").write_bytes(b"not parquet")
     result = CliRunner().invoke(cli.app, ["show", str(out), "--no-plot"])
     assert result.exit_code == 2
+    assert "damaged files: timeseries.parquet (11 bytes" in result.output
+    assert "Traceback" not in result.output
+    (out / "manifest.json").unlink()  # a folder of an older version: no manifest to check
+    result = CliRunner().invoke(cli.app, ["show", str(out), "--no-plot"])
+    assert result.exit_code == 2
     assert "not a readable saved run" in result.output and "Traceback" not in result.output
 
 
-def test_figures_are_written_before_the_metrics(tmp_path):
+def test_the_manifest_is_written_last_and_covers_the_figures(tmp_path):
     out = tmp_path / "run"
     args = ["run", "thesis-fig-3.9", "--out", str(out), "--set", "duration=1"]
     assert CliRunner().invoke(cli.app, args).exit_code == 0
-    metrics_time = (out / "metrics.json").stat().st_mtime_ns
-    figures = list(out.glob("*.png")) + list(out.glob("*.pdf"))
-    assert figures and all(f.stat().st_mtime_ns <= metrics_time for f in figures)
+    manifest = json.loads((out / "manifest.json").read_text())
+    written = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
+    assert set(manifest["files"]) == set(written) - {"manifest.json"}
+    assert max(written.values()) == written["manifest.json"]
+    # the data are saved before the figures are drawn
+    figures = [t for name, t in written.items() if name.endswith((".png", ".pdf"))]
+    assert figures and written["metrics.json"] <= min(figures)

@@ -42,6 +42,7 @@ def test_round_trip_rebuilds_the_same_arrays(result, tmp_path):
         "timeseries.csv",
         "loops.parquet",
         "metrics.json",
+        "manifest.json",
     ]
     back = load_result(tmp_path)
     for name in ARRAYS:

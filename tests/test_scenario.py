@@ -69,7 +69,7 @@ def test_resolved_scenario_roundtrips():
         ({"controller.loops.x.Q": [1, 2]}, "expected 1 weights"),
         ({"controller.estimator.kind": "kalman"}, "controller.estimator.kind"),
         ({"controller.estimator.channels": ["z", "z"]}, "repeat"),
-        ({"vehicle.overrides.mass": -2}, "QuadParams.mass"),
+        ({"vehicle.overrides.mass": -2}, "vehicle.overrides.mass: must be finite and positive"),
         ({"vehicle.preset": "boeing"}, "unknown vehicle preset"),
         ({"reference.radius": -1.0}, "radius"),
         ({"reference.kind": "spiral"}, "spiral"),
@@ -139,18 +139,18 @@ def test_input_bounds_checked_against_vehicle(override, fragment):
 
 
 def test_plant_mismatch_validated():
-    with pytest.raises(ConfigError, match=r"QuadParams\.mass"):
+    with pytest.raises(ConfigError, match=r"^plant\.mismatch\.mass: must be finite and positive"):
         load_scenario("thesis-fig-3.9", {"plant.mismatch": {"mass": 0}})
-    with pytest.raises(ConfigError, match="unknown field"):
+    with pytest.raises(ConfigError, match=r"plant\.mismatch\.weight: Extra inputs"):
         load_scenario("thesis-fig-3.9", {"plant.mismatch": {"weight": 9}})
 
 
 def test_yaml_12_floats_and_strict_seed(tmp_path):
     sc = load_scenario("thesis-fig-3.9", {"vehicle.overrides.mass": 8e0})
     assert sc.vehicle.params().mass == 8.0
-    from quadmpc.io.scenario import safe_load_yaml
+    from quadmpc.io.readers import load_yaml
 
-    assert safe_load_yaml("a: 1e3\nb: -2.5E-2\nc: 1.0e1\nd: 12\ne: 1e\n") == {
+    assert load_yaml("a: 1e3\nb: -2.5E-2\nc: 1.0e1\nd: 12\ne: 1e\n") == {
         "a": 1000.0,
         "b": -0.025,
         "c": 10.0,

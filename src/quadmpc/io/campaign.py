@@ -94,6 +94,7 @@ from quadmpc.io.scenario import (
     read_scenario,
     scenario_from_dict,
     scenario_with,
+    short_repr,
 )
 from quadmpc.result import Termination
 
@@ -182,7 +183,7 @@ class CampaignSpec(BaseModel):
     @classmethod
     def _distinct(cls, seeds: Any) -> Any:
         if isinstance(seeds, list) and (not seeds or len(set(seeds)) < len(seeds)):
-            raise ValueError(f"expected distinct seeds, got {seeds}")
+            raise ValueError(f"expected distinct seeds, got {short_repr(seeds)}")
         return seeds
 
     @field_validator("set", "grid")
@@ -197,7 +198,7 @@ class CampaignSpec(BaseModel):
     def _distinct_values(cls, grid: dict[str, list[Any]]) -> dict[str, list[Any]]:
         for path, values in grid.items():
             if len({_text(v) for v in values}) < len(values):
-                raise ValueError(f"{path}: values repeat: {values}")
+                raise ValueError(f"{path}: values repeat: {short_repr(values)}")
         return grid
 
     @field_validator("variants")
@@ -684,7 +685,10 @@ def _local(workers: int) -> Iterator[Execute]:
         pool.shutdown(wait=True)
 
 
-_ADDRESS = re.compile(r"^(tcp|tls)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9._-]+):(\d{1,5})$")
+_ADDRESS = re.compile(
+    r"^(tcp|tls)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9._-]+):(\d{1,5})$"
+    r"|^(inproc)://[A-Za-z0-9._/-]+$"  # a cluster of threads in this process (Python API)
+)
 _DASHBOARD = re.compile(r"^([A-Za-z0-9._-]*|\[[0-9A-Fa-f:.]+\]):(\d{1,5})$")
 #: Dask configuration of a local cluster without a dashboard: its HTTP servers, which
 #: Dask always starts, listen on a free loopback port and serve nothing.
@@ -773,7 +777,10 @@ def _dask(
                         threads_per_worker=1,
                         processes=True,
                         host="127.0.0.1",
-                        dashboard_address=dashboard or "127.0.0.1:0",
+                        dashboard_address=dashboard,
+                        # no dashboard: the HTTP server Dask starts anyway serves nothing,
+                        # on a free loopback port
+                        scheduler_kwargs={} if dashboard else {"dashboard_address": "127.0.0.1:0"},
                         security=Security.temporary(),  # TLS: only this process may connect
                     )
             except OSError as exc:
@@ -865,7 +872,7 @@ def _check_executor(
                 )
         return
     match = _ADDRESS.match(scheduler)
-    if match is None or int(match.group(3)) > 65535:
+    if match is None or int(match.group(3) or 0) > 65535:
         raise ConfigError(f"--scheduler {scheduler!r}: expected tcp://host:port or tls://host:port")
     if workers is not None:
         raise ConfigError("--workers: a running scheduler's cluster has its own workers")

@@ -64,6 +64,7 @@ TIMESERIES_CSV = "timeseries.csv"
 METRICS_FILE = "metrics.json"
 MANIFEST_FILE = "manifest.json"
 FIGURE_FORMATS = ("png", "pdf")
+_FIGURE_SUFFIXES = tuple(f".{fmt}" for fmt in FIGURE_FORMATS)
 _CHUNK = 1 << 20  # bytes hashed at a time
 
 #: The result classes a saved folder can hold, by their ``kind``.
@@ -290,6 +291,9 @@ def write_manifest(folder: Path) -> Path:
 def verify_manifest(folder: Path) -> bool:
     """Check every file ``manifest.json`` lists: present, of its size and SHA-256.
 
+    A missing figure is not an error (:func:`save_figures` draws it again); a figure that is
+    there must match.
+
     Returns
     -------
     bool
@@ -317,7 +321,8 @@ def verify_manifest(folder: Path) -> bool:
     for name, entry in manifest.files.items():
         file = folder / name
         if not file.is_file():
-            damaged.append(f"{name} (missing)")
+            if not name.endswith(_FIGURE_SUFFIXES):  # a figure can be drawn again
+                damaged.append(f"{name} (missing)")
         elif file.stat().st_size != entry.bytes:
             damaged.append(f"{name} ({file.stat().st_size} bytes, the manifest says {entry.bytes})")
         elif _sha256(file) != entry.sha256:
@@ -346,6 +351,7 @@ class StagedFolder:
     def __init__(self, final: Path) -> None:
         self.final = Path(final).absolute()
         self.path = self.final.with_name(f".{self.final.name}.{secrets.token_hex(6)}.tmp")
+        self._made = [p for p in self.final.parents if not p.exists()]  # innermost first
         try:
             self.final.parent.mkdir(parents=True, exist_ok=True)
             self.path.mkdir()
@@ -370,8 +376,14 @@ class StagedFolder:
         return self.final
 
     def discard(self) -> None:
-        """Remove the staged folder and everything in it."""
+        """Remove the staged folder and everything in it, and the parent folders made for
+        it that are still empty."""
         shutil.rmtree(self.path, ignore_errors=True)
+        for parent in self._made:
+            try:
+                parent.rmdir()
+            except OSError:  # not empty: something else is there now
+                break
 
 
 # -- reading ---------------------------------------------------------------------------------

@@ -165,6 +165,8 @@ def load_yaml(text: str) -> Any:
     try:
         _check_yaml_events(text)
         return yaml.load(text, Loader=_Loader)  # a SafeLoader subclass: no object tags
+    except MalformedError:
+        raise
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         where = "" if mark is None else f"line {mark.line + 1}, column {mark.column + 1}: "
