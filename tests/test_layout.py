@@ -17,6 +17,8 @@ REPO = SRC.parents[1]
 #: everywhere and is exempt.
 LAYERS = {
     "errors": 0,
+    "_interrupt": 0,
+    "_lifeline": 0,
     "_validate": 0,
     "result": 0,
     "model": 1,
@@ -28,6 +30,7 @@ LAYERS = {
     "simulation": 4,
     "io": 5,
     "cli": 6,
+    "__main__": 7,
 }
 
 

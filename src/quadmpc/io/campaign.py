@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import asyncio
 import copy
-import ctypes
 import hashlib
 import importlib.util
 import itertools
@@ -50,7 +49,6 @@ import multiprocessing.forkserver
 import os
 import re
 import signal
-import sys
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -73,6 +71,7 @@ from pydantic import (
     field_validator,
 )
 
+from quadmpc import _lifeline
 from quadmpc.errors import ConfigError
 from quadmpc.io.files import (
     StagedFolder,
@@ -629,30 +628,21 @@ def _process_context() -> multiprocessing.context.BaseContext:
 
     A fork server starts once, imports quadmpc (about 2.5 s), and forks each worker from
     itself: workers start fast, from a clean single-threaded process, whatever threads
-    the caller runs (a progress bar, a Dask client). It exits when the campaign process
-    does, and its workers with it (:func:`_worker_start`).
+    the caller runs (a progress bar, a Dask client). The fork server and its workers end
+    when the campaign process does, however it ends (:mod:`quadmpc._lifeline`).
     """
     if "forkserver" not in multiprocessing.get_all_start_methods():
         return multiprocessing.get_context("spawn")
     context = multiprocessing.get_context("forkserver")
-    context.set_forkserver_preload([__name__])
+    context.set_forkserver_preload([_lifeline.__name__, __name__])
     return context
 
 
-_PR_SET_PDEATHSIG = 1  # linux/prctl.h
-
-
-def _worker_start() -> None:
-    """Worker initializer: Ctrl-C and SIGTERM are the parent's to handle (it stops the
-    pool), and on Linux the worker is killed when its parent dies, even by SIGKILL."""
+def _worker_start(campaign: int) -> None:
+    """Worker initializer: Ctrl-C and SIGTERM are the campaign process' to handle (it stops
+    the pool), and the worker ends when that process does, even killed by SIGKILL."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    if not sys.platform.startswith("linux"):
-        return
-    parent = os.getppid()
-    libc = ctypes.CDLL(None, use_errno=True)
-    libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
-    if os.getppid() != parent:  # the parent died before the request took effect
-        os._exit(1)
+    _lifeline.follow(campaign)
 
 
 @contextmanager
@@ -660,8 +650,14 @@ def _local(workers: int) -> Iterator[Execute]:
     context = _process_context()
     with _starting_children():
         if context.get_start_method() == "forkserver":
-            multiprocessing.forkserver.ensure_running()
-    pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_worker_start)
+            os.environ[_lifeline.FOLLOW] = str(os.getpid())
+            try:
+                multiprocessing.forkserver.ensure_running()
+            finally:
+                del os.environ[_lifeline.FOLLOW]
+    pool = ProcessPoolExecutor(
+        workers, mp_context=context, initializer=_worker_start, initargs=(os.getpid(),)
+    )
 
     def submit(args: Task) -> Future[dict[str, Any]]:
         with _starting_children():  # a worker starts on a submission (spawn: as a process)
