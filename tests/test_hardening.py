@@ -527,3 +527,68 @@ def test_14_16_errors_name_the_users_path_not_the_code():
         message = str(info.value)
         assert message.startswith(f"{path}: "), message
         assert "QuadParams" not in message and "<root>" not in message and "\n" not in message
+
+
+@pytest.mark.skipif(shutil.which("openssl") is None, reason="needs the openssl command")
+def test_14_14_tls_settings_reach_a_secured_scheduler(here):
+    """The README's recipe: a CA and certificates made with openssl, a scheduler that
+    requires them; the campaign reaches it with --tls-*, and is refused without them."""
+    from distributed import LocalCluster, Security
+
+    def openssl(*args: str) -> None:
+        subprocess.run(["openssl", *args], cwd=here, check=True, capture_output=True)
+
+    openssl("req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "2", "-subj", "/CN=ca",
+            "-keyout", "ca.key", "-out", "ca.pem")  # fmt: skip
+    for who in ("cluster", "client"):
+        openssl("req", "-newkey", "rsa:2048", "-nodes", "-subj", f"/CN={who}", "-keyout",
+                f"{who}.key", "-out", f"{who}.csr")  # fmt: skip
+        openssl("x509", "-req", "-in", f"{who}.csr", "-CA", "ca.pem", "-CAkey", "ca.key",
+                "-CAcreateserial", "-days", "2", "-out", f"{who}.pem")  # fmt: skip
+    files = {f"tls_{part}": str(here / f"cluster.{ext}") for part, ext in
+             (("scheduler_cert", "pem"), ("scheduler_key", "key"), ("worker_cert", "pem"),
+              ("worker_key", "key"), ("client_cert", "pem"), ("client_key", "key"))}  # fmt: skip
+    security = Security(tls_ca_file=str(here / "ca.pem"), require_encryption=True, **files)
+    (here / "tiny.yaml").write_text(yaml.safe_dump({**TINY, "seeds": [0]}))
+    with LocalCluster(
+        n_workers=1,
+        threads_per_worker=1,
+        processes=False,
+        host="127.0.0.1",
+        protocol="tls://",
+        security=security,
+        dashboard_address=None,
+    ) as cluster:
+        address = cluster.scheduler_address
+        assert address.startswith("tls://")
+        tls = ["--tls-ca-file", "ca.pem", "--tls-cert", "client.pem", "--tls-key", "client.key"]
+        args = ["campaign", "tiny.yaml", "--executor", "dask", "--scheduler", address, "--out"]
+        result = invoke([*args, "ok", *tls], timeout=120)
+        assert result.exit_code == 0, result.output
+        assert len(pd.read_parquet(here / "ok" / "results.parquet")) == 1
+        # a certificate the cluster's CA did not sign is refused
+        openssl("req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "2", "-subj",
+                "/CN=stranger", "-keyout", "stranger.key", "-out", "stranger.pem")  # fmt: skip
+        stranger = ["--tls-ca-file", "ca.pem", "--tls-cert", "stranger.pem", "--tls-key",
+                    "stranger.key"]  # fmt: skip
+        result = invoke([*args, "no", *stranger], timeout=60)
+        assert result.exit_code == 2 and "no Dask scheduler answered" in result.output
+        plain = address.replace("tls://", "tcp://")
+        result = invoke(["campaign", "tiny.yaml", "--executor", "dask", "--scheduler", plain,
+                         "--out", "no"], timeout=60)  # fmt: skip
+        assert result.exit_code == 2 and "no Dask scheduler answered" in result.output
+
+
+def test_14_10_ctrl_c_during_a_campaigns_start_reaches_no_child(here):
+    """Ctrl-C from a terminal goes to the whole process group: the fork server and the
+    workers ignore it, the campaign process stops them; no traceback, nothing left."""
+    (here / "c.yaml").write_text(yaml.safe_dump({**TINY, "seeds": {"count": 40}}))
+    proc = _quadmpc("campaign", "c.yaml", "--out", "c", "--workers", "2", cwd=here)
+    deadline = time.monotonic() + 90
+    while not (here / "c").exists() and time.monotonic() < deadline:  # the pool is starting
+        time.sleep(0.05)
+    time.sleep(0.5)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err

@@ -604,23 +604,33 @@ _ONE_THREAD = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 @contextmanager
-def _starting_children() -> Iterator[None]:
-    """Start processes in this block with :data:`_ONE_THREAD` set (unless set already) and
-    Ctrl-C ignored: a process started then ignores it from its first instruction (Python
-    keeps an ignored SIGINT ignored), so that the terminal's Ctrl-C, sent to every process
-    of the foreground group, reaches only this one, which stops the others."""
+def _one_thread_children() -> Iterator[None]:
+    """Start processes in this block with :data:`_ONE_THREAD` set (unless set already)."""
     saved = {key: os.environ.get(key) for key in _ONE_THREAD}
     os.environ.update({key: value or "1" for key, value in saved.items()})
-    handler = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, handler)
         for key, value in saved.items():
             if value is None:
                 del os.environ[key]
             else:
                 os.environ[key] = value
+
+
+@contextmanager
+def _starting_children() -> Iterator[None]:
+    """Start processes in this block single-threaded (:func:`_one_thread_children`) and
+    ignoring Ctrl-C from their first instruction on (Python keeps an ignored SIGINT
+    ignored), so that the terminal's Ctrl-C, sent to every process of the foreground group,
+    reaches only this one, which stops the others. A Ctrl-C during the block is lost: keep
+    it short."""
+    handler = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with _one_thread_children():
+            yield
+    finally:
+        signal.signal(signal.SIGINT, handler)
 
 
 def _process_context() -> multiprocessing.context.BaseContext:
@@ -660,7 +670,7 @@ def _local(workers: int) -> Iterator[Execute]:
     )
 
     def submit(args: Task) -> Future[dict[str, Any]]:
-        with _starting_children():  # a worker starts on a submission (spawn: as a process)
+        with _one_thread_children():  # a worker starts on a submission (forked or spawned)
             return pool.submit(execute_run, *args)
 
     def execute(tasks: Iterable[tuple[str, Task]]) -> Iterator[tuple[str, dict[str, Any]]]:

@@ -70,7 +70,9 @@ from quadmpc.simulation import (
 from quadmpc.simulation.disturbances import Disturbance
 
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]*$"
-MAX_PLANT_STEPS = 1e7  # a 2.8 h flight at 1 ms; its log is about 2.6 GB
+MAX_PLANT_STEPS = 1e7
+"""Most plant steps of a flight: 2.8 h at 1 ms. A run peaks at about 650 bytes a step (the
+log, ~270 bytes, and its copies into metrics and files): about 6.5 GB at the limit."""
 MAX_LADRC_STEPS = 200_000
 """Most samples of one LADRC run (20 times the thesis' longest; about a minute)."""
 MAX_LADRC_MAGNITUDE = 1e6
@@ -452,7 +454,7 @@ class QuadrotorScenario(_Model):
         if steps > MAX_PLANT_STEPS:
             raise ValueError(
                 f"duration: {self.duration:g} s at plant.dt = {self.plant.dt:g} s is {steps:.3g} "
-                f"plant steps; at most {MAX_PLANT_STEPS:.0e} (the log takes ~260 bytes a step)"
+                f"plant steps; at most {MAX_PLANT_STEPS:.0e} (a run needs ~650 bytes a step)"
             )
         _can_hover(self.plant_params(), self.plant.mismatch, "plant.mismatch", "the plant")
         self.make_reference()
