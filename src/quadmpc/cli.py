@@ -50,7 +50,6 @@ from rich.table import Table
 from quadmpc import _interrupt
 from quadmpc.errors import ConfigError, QuadmpcError
 from quadmpc.io.campaign import (
-    CAMPAIGN_FILE,
     EXECUTORS,
     TLSFiles,
     campaign_from_dict,
@@ -212,9 +211,9 @@ def parse_variants(items: Sequence[str]) -> dict[str, dict[str, Any]]:
     return out
 
 
-#: Files that mark a folder as quadmpc's own (a run, a comparison): only such a folder is
-#: replaced by ``--overwrite``.
-_OWN_FILES = (MANIFEST_FILE, METRICS_FILE, COMPARE_FILE, CAMPAIGN_FILE)
+#: Files that mark a folder as quadmpc's own (a run, a comparison, what an interrupted one
+#: saved): only such a folder is replaced by ``--overwrite``.
+_OWN_FILES = (MANIFEST_FILE, METRICS_FILE, COMPARE_FILE)
 
 
 def out_folder(out: Path | None, name: str, *, overwrite: bool) -> Path:
@@ -594,7 +593,7 @@ def compare(
             staged.discard()
             raise
         except BaseException as exc:
-            _stop(staged, exc, "the comparison", replacing=replacing)
+            _stop(staged, exc, "the comparison", replacing=replacing, record=write_manifest)
     if not no_plot:
         _draw(lambda: type(next(iter(results.values()))).overlay(results), folder)
     records = {label: folder / path / METRICS_FILE for label, path in _variant_dirs(camp).items()}

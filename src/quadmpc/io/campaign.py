@@ -18,14 +18,19 @@ scenario and how to vary it::
 Overrides are applied in this order, later ones winning: the scenario file, ``duration``,
 ``set``, the caller's overrides (``--set``), the grid point, the variant, the seed.
 
-:func:`load_campaign` expands the campaign into :class:`Run` objects and validates every
-run's scenario before anything runs. :func:`run_campaign` runs them on an executor —
+:func:`load_campaign` validates the campaign and every run's scenario before anything
+runs: each variant at each grid point once (its seeds change only the seed), at most
+:data:`MAX_GROUPS` of them and :data:`MAX_RUNS` runs; two runs of the same scenario are
+refused. The :class:`Run` objects are made one at a time as they are needed, so a
+campaign of a million seeds is never held in memory. :func:`run_campaign` runs them on an executor —
 ``serial``, ``local`` (processes on this machine) or ``dask`` (a ``dask.distributed``
 cluster) — which receives each run's resolved scenario as plain data and returns a small
 plain dict (termination, message, wall time, the chosen metrics). Each finished run is
-written at once, atomically, to ``<out>/results/<id>.json``; a rerun into the same folder
-skips the runs already there (a run recorded as ``error`` only with ``retry_errors``), so a
-campaign can be interrupted and resumed without losing or duplicating runs. At the end, and
+written at once, atomically, with a checksum of its content, to ``<out>/results/<id>.json``;
+a rerun into the same folder skips the runs already there (a run recorded as ``error`` only
+with ``retry_errors``), so a campaign can be interrupted and resumed without losing or
+duplicating runs; a damaged record (or, with ``save_runs``, a damaged run folder) is
+reported and its run done again. At the end, and
 on an interruption with the runs done so far, ``results.parquet``, ``results.csv`` (one row
 per run) and ``summary.csv`` (per group, mean/std/min/max of each numeric metric over the
 seeds) are rebuilt from the result files, next to ``campaign.yaml`` (the resolved campaign).
@@ -211,12 +216,13 @@ class CampaignSpec(BaseModel):
                 raise ValueError(f"{label}.{clash[0]}: also a grid axis (vary it in one place)")
         return variants
 
-    def seed_list(self) -> list[int | None]:
-        """The seeds to run; ``[None]`` for the scenario's own seed."""
+    def seed_list(self) -> Sequence[int | None]:
+        """The seeds to run (a ``range`` for a seed range); ``[None]`` for the scenario's
+        own seed."""
         if self.seeds is None:
             return [None]
         if isinstance(self.seeds, SeedRange):
-            return list(range(self.seeds.start, self.seeds.start + self.seeds.count))
+            return range(self.seeds.start, self.seeds.start + self.seeds.count)
         return list(self.seeds)
 
 
@@ -408,7 +414,6 @@ def campaign_from_dict(
         update={
             "scenario": _scenario_ref(spec.scenario, Path(base or ".")),
             "set": {**spec.set, **extra},
-            "seeds": None if spec.seeds is None else spec.seed_list(),
         }
     )
     return Campaign(spec, tuple(_expand(spec, groups, progress)))
