@@ -77,7 +77,9 @@ def _timed(kind: str, action) -> None:
         refused = False
     except ConfigError as exc:
         refused = True
-        assert "\n" not in str(exc).strip() or kind != "override", str(exc)
+        message = str(exc)
+        assert message.strip() and "<root>" not in message and "QuadParams." not in message, message
+        STATS["longest_message"] = max(STATS.get("longest_message", 0), len(message))
     elapsed = time.perf_counter() - start
     STATS["max_seconds"] = max(STATS["max_seconds"], elapsed)
     STATS[kind] = STATS.get(kind, 0) + 1
@@ -111,7 +113,7 @@ PATHS = sorted({p for data in BASES.values() for p in _paths(data)} | {
 def scenario_texts(draw) -> tuple[str, bytes]:
     """A preset with some fields replaced by anything, as YAML or JSON, maybe damaged."""
     data = json.loads(json.dumps(BASES[draw(st.sampled_from(PRESETS))]))
-    for path in draw(st.lists(st.sampled_from(PATHS), min_size=1, max_size=3)):
+    for path in draw(st.lists(st.sampled_from(PATHS), min_size=0, max_size=3)):
         node = data
         *parents, last = path.split(".")
         for part in parents:

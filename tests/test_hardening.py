@@ -294,12 +294,13 @@ def _quadmpc(*args: str, cwd: Path) -> subprocess.Popen:
 
 
 def test_14_11_sigterm_saves_the_partial_flight_and_exits_143(here):
-    proc = _quadmpc("run", "thesis-fig-3.11", "--out", "o", "--no-plot", cwd=here)
+    proc = _quadmpc("run", "thesis-fig-3.9", "--set", "duration=600", "--out", "o", cwd=here)
     deadline = time.monotonic() + 90
     while time.monotonic() < deadline and proc.poll() is None:
-        # the flight has started once the staged folder exists and a second has passed
+        # the 10-minute flight (several seconds of computing) is under way once the staged
+        # folder exists and the controllers are built
         if any(p.name.startswith(".o.") for p in here.iterdir()):
-            time.sleep(1.5)
+            time.sleep(4.0)
             break
         time.sleep(0.1)
     proc.send_signal(signal.SIGTERM)
@@ -308,8 +309,9 @@ def test_14_11_sigterm_saves_the_partial_flight_and_exits_143(here):
     assert "Traceback" not in err
     record = json.loads((here / "o" / "metrics.json").read_text())
     assert record["termination"] == "interrupted"
-    assert 0 < load_result(here / "o").t[-1] < 30
+    assert 0 < load_result(here / "o").t[-1] < 600
     assert [p.name for p in here.iterdir()] == ["o"]
+    assert not list((here / "o").glob("*.png"))  # an interrupted run ends without figures
 
 
 def test_14_10_ctrl_c_while_loading_prints_no_traceback(here):
@@ -319,7 +321,9 @@ def test_14_10_ctrl_c_while_loading_prints_no_traceback(here):
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=60)
         assert "Traceback" not in err and "KeyboardInterrupt" not in err
-        assert proc.returncode in (0, 130)  # 0 if it finished first
+        # 0 if it finished first; killed by the signal (-2) if it came while Python itself
+        # was starting, before any handler could be installed
+        assert proc.returncode in (0, 130, -signal.SIGINT)
 
 
 # -- 12. show on corrupt runs --------------------------------------------------------------------

@@ -529,11 +529,12 @@ def run(
         staged = StagedFolder(target)
         result = _fly(sc, staged, replacing=replacing)
     folder = _keep(result, sc, staged, csv=csv, replacing=replacing)
-    if not no_plot:
+    interrupted = result.termination.value == "interrupted"
+    if not (no_plot or interrupted):  # an interrupted command ends now: show draws them
         _draw(result.figures, folder)
     _present({"": result}, {"": folder / METRICS_FILE}, as_json=as_json, patterns=metric)
     typer.echo(f"saved to {folder}", err=True)
-    if result.termination.value == "interrupted":
+    if interrupted:
         raise typer.Exit(_interrupt.status())
 
 
