@@ -1,7 +1,8 @@
 """The fuzz harness of issue 14: hostile scenario files, ``--set`` overrides, campaign files.
 
 Run by ``tests/test_fuzz.py`` in a fresh process (``python tests/fuzz_inputs.py FOLDER``),
-so that the process' peak memory bounds the memory of every input it read. Hypothesis
+so that the process' peak memory (:func:`peak_rss_mb`) bounds the memory of every input it
+read. Hypothesis
 generates the inputs (deterministically: the same examples in every run); each must be
 accepted or refused with a :class:`~quadmpc.errors.ConfigError` — any other exception is
 a failure — and be read within :data:`DEADLINE_MS`. The last line printed is JSON: how
@@ -196,15 +197,28 @@ def fuzz_campaigns(seeds: Any, grid: Any, variants: Any, extra: Any) -> None:
     _timed("campaigns", load)
 
 
+def peak_rss_mb() -> float:
+    """This process' peak resident memory (MB): Linux's VmHWM, which starts anew at exec
+    (``ru_maxrss`` would count the parent's memory at the fork)."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
 def main(folder: str) -> None:
     global FOLDER
     FOLDER = Path(folder)
-    STATS["baseline_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    STATS["baseline_rss_mb"] = peak_rss_mb()
     start = time.perf_counter()
     for fuzz in (fuzz_scenario_files, fuzz_overrides, fuzz_campaigns):
         fuzz()
     STATS["seconds"] = time.perf_counter() - start
-    STATS["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    STATS["peak_rss_mb"] = peak_rss_mb()
     print(json.dumps(STATS))
 
 

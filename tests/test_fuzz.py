@@ -1,7 +1,7 @@
 """Fuzzing (issue 14): hostile scenario files, overrides and campaign files, in a fresh process.
 
 ``tests/fuzz_inputs.py`` generates the inputs with Hypothesis; here it runs in a process of
-its own so that its peak memory (``ru_maxrss``) bounds the memory of every input it read.
+its own so that its peak memory (VmHWM) bounds the memory of every input it read.
 """
 
 import json

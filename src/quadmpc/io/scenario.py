@@ -55,7 +55,7 @@ from quadmpc.control import (
 )
 from quadmpc.control.loops import check_loop
 from quadmpc.errors import ConfigError, ParameterError
-from quadmpc.io.readers import PARSERS, MalformedError, check_shape, read_text
+from quadmpc.io.readers import MAX_DEPTH, PARSERS, MalformedError, check_shape, read_text
 from quadmpc.model import QuadParams, Quadrotor
 from quadmpc.references import ReferenceLike, make_reference
 from quadmpc.simulation import (
@@ -812,7 +812,9 @@ def set_path(data: dict[str, Any], dotted: str, value: Any) -> None:
     unknown fields) is the one to say whether the path exists.
     """
     if not dotted or any(not part for part in dotted.split(".")):
-        raise ConfigError(f"override {dotted!r}: empty path component")
+        raise ConfigError(f"override {short_repr(dotted)}: empty path component")
+    if dotted.count(".") >= MAX_DEPTH:
+        raise ConfigError(f"override {short_repr(dotted)}: more than {MAX_DEPTH} path components")
     node: Any = data
     parts = dotted.split(".")
     for i, part in enumerate(parts):
