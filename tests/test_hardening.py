@@ -596,3 +596,14 @@ def test_14_10_ctrl_c_during_a_campaigns_start_reaches_no_child(here):
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+
+
+def test_14_10_a_resumed_campaign_removes_what_a_killed_one_left(here):
+    campaign = cmp.campaign_from_dict({**TINY, "save_runs": True})
+    cmp.run_campaign(campaign, here / "c", executor="serial")
+    left = [here / "c" / "results" / ".x.json.0123456789ab.tmp", here / "c" / ".results.csv.ab.tmp"]
+    for path in left:
+        path.write_text("half")
+    (here / "c" / "runs" / ".run.0123456789ab.tmp").mkdir()
+    cmp.run_campaign(campaign, here / "c", executor="serial")
+    assert not [p for p in (here / "c").rglob("*") if p.name.endswith(".tmp")]

@@ -83,6 +83,7 @@ from quadmpc.io.files import (
     inside,
     jsonable,
     read_json,
+    remove_leftovers,
     restore_floats,
     save_result,
     verify_manifest,
@@ -1100,6 +1101,8 @@ def run_campaign(
     out = Path(out_dir)
     _check_out(out, campaign.name)
     results = out / RESULTS_DIR
+    for folder in (out, results, out / RUNS_DIR):  # a killed campaign's half-written files
+        remove_leftovers(folder)
     save = campaign.spec.save_runs
     records: dict[str, dict[str, Any]] = {}
     for run in campaign.iter_runs():

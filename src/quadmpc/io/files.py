@@ -237,6 +237,22 @@ def save_figures(figures: Mapping[str, Any], out_dir: Path) -> list[Path]:
     return written
 
 
+def remove_leftovers(folder: Path) -> None:
+    """Remove what a killed process left in ``folder``: the hidden temporary files of
+    :func:`atomic_path` and folders of :class:`StagedFolder` (``.<name>.<random>.tmp``).
+
+    Only for a folder no other process is writing into.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        return
+    for path in folder.glob(".*.tmp"):
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            path.unlink(missing_ok=True)
+
+
 # -- manifests -------------------------------------------------------------------------------
 class _Entry(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
