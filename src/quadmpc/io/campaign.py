@@ -607,6 +607,7 @@ def _bounded(
 #: process per core; BLAS threads of its own only compete with the other workers (measured
 #: on 2 cores: 100 runs of the example campaign, 2 workers, 15.8 s with them, 11.4 s without).
 _ONE_THREAD = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+_QUIET_TRACKER = "ignore::UserWarning:multiprocessing.resource_tracker"
 
 
 @contextmanager
@@ -632,11 +633,19 @@ def _starting_children() -> Iterator[None]:
     reaches only this one, which stops the others. A Ctrl-C during the block is lost: keep
     it short."""
     handler = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    saved = os.environ.get("PYTHONWARNINGS")
+    # the resource tracker started here cleans up after a killed campaign; its warning
+    # about what it cleaned is not for the terminal
+    os.environ["PYTHONWARNINGS"] = ",".join(filter(None, (saved, _QUIET_TRACKER)))
     try:
         with _one_thread_children():
             yield
     finally:
         signal.signal(signal.SIGINT, handler)
+        if saved is None:
+            del os.environ["PYTHONWARNINGS"]
+        else:
+            os.environ["PYTHONWARNINGS"] = saved
 
 
 def _process_context() -> multiprocessing.context.BaseContext:
