@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.linalg as sla
-from conftest import reference_solve
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from thesis_loops import DEG
 
+from conftest import reference_solve
 from quadmpc.errors import NonFiniteError, ParameterError, ShapeError
 from quadmpc.mpc import LinearMPC, SolveStatus
 
