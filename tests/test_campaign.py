@@ -179,7 +179,7 @@ BAD = [
     ({"grid": {"duration": [1.0, 2.0]}, "variants": {"v": {"duration": 3.0}}}, "v.duration"),
     ({"scenario": "missing.yaml"}, "missing.yaml: no such scenario file"),
     (
-        {"variants": {"ok": {}, "bad": {"controller.estimator.kind": "kalman"}}},
+        {"variants": {"ok": {}, "bad": {"controller.estimator.kind": "particle"}}},
         "run 'bad, seed 0': controller.estimator.kind: Input should be 'none', 'luenberger'",
     ),
     (
@@ -392,7 +392,7 @@ def test_cli_help_has_an_example():
 CLI_BAD = [
     (["campaign", "bad.yaml"], "bogus: Extra inputs are not permitted"),
     (["campaign", "missing.yaml"], "missing.yaml: no such campaign file"),
-    (["campaign", "good.yaml", "--set", "controller.estimator.kind=kalman"], "run 'tiny, seed"),
+    (["campaign", "good.yaml", "--set", "controller.estimator.kind=particle"], "run 'tiny, seed"),
     (["campaign", "good.yaml", "--set", "seed=3"], "override seed"),
     (["campaign", "good.yaml", "--executor", "slurm"], "--executor 'slurm'"),
     (["campaign", "good.yaml", "--out", "taken"], "holds no campaign.yaml"),

@@ -183,7 +183,7 @@ BAD_CASES = [
     ),
     (["run", "thesis-fig-4.13", "--set", "controller.loops.x.N=0"], "controller.loops.x.N"),
     (
-        ["run", "thesis-fig-4.13", "--set", "controller.estimator.kind=kalman"],
+        ["run", "thesis-fig-4.13", "--set", "controller.estimator.kind=particle"],
         "'none', 'luenberger'",
     ),
     (["run", "thesis-fig-4.13", "--set", "controller.nope=1"], "controller.nope: Extra inputs"),

@@ -20,7 +20,7 @@ from quadmpc import cli
 from quadmpc.control import thesis_loops
 from quadmpc.errors import ConfigError
 from quadmpc.io import conformance as cf
-from quadmpc.io.scenario import load_scenario, read_scenario_file, scenario_from_dict
+from quadmpc.io.scenario import load_scenario, read_data_file, scenario_from_dict
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 THESIS_FIGURES = (
@@ -68,7 +68,7 @@ def test_companions_are_their_thesis_preset_with_one_option_on():
 
 
 def test_an_infinite_bound_frees_a_virtual_input_and_round_trips(tmp_path):
-    data = read_scenario_file(
+    data = read_data_file(
         Path(str(resources.files("quadmpc") / "scenarios" / "thesis-fig-3.6.yaml"))
     )
     data["controller"]["loops"] = {"outer": {"bounds": {"vz": [-math.inf, math.inf]}}}

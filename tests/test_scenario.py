@@ -67,7 +67,7 @@ def test_resolved_scenario_roundtrips():
         ({"controller.loops.x.bounds.omega": [0, 1]}, "unknown name 'omega'"),
         ({"controller.loops.x.bounds.x": [5, -5]}, "lower 5.0 > upper -5.0"),
         ({"controller.loops.x.Q": [1, 2]}, "expected 1 weights"),
-        ({"controller.estimator.kind": "kalman"}, "controller.estimator.kind"),
+        ({"controller.estimator.kind": "particle"}, "controller.estimator.kind"),
         ({"controller.estimator.channels": ["z", "z"]}, "repeat"),
         ({"vehicle.overrides.mass": -2}, "vehicle.overrides.mass: must be finite and positive"),
         ({"vehicle.preset": "boeing"}, "unknown vehicle preset"),
