@@ -125,7 +125,10 @@ class QuadController(ABC):
         return t + loop.preview_offsets if self.settings.preview else np.full(loop.horizon, t)
 
     def _preview(self, ref: ReferenceLike, t: float, loop: MPCLoop) -> ReferenceSample:
-        """The trajectory at the loop's preview times."""
+        """The trajectory at the loop's preview times (from its :class:`PreviewCache` when
+        the loop ticks on its grid, as it does whenever ``update`` is called on time)."""
+        if self.settings.preview and t == loop.schedule.last_tick:
+            return loop.preview.window(ref, loop.schedule.count - 1)
         return ref.sample(self._times(t, loop))
 
     @property

@@ -18,6 +18,7 @@ from types import MappingProxyType
 import numpy as np
 import scipy.linalg
 
+from quadmpc.control.preview import PreviewCache
 from quadmpc.control.settings import LoopSettings
 from quadmpc.errors import ParameterError, TimingError
 from quadmpc.model import (
@@ -426,12 +427,14 @@ class MPCLoop:
         ]
         self.schedule = Schedule(settings.Ts, f"loop {name!r}", strict=strict_timing)
         self.preview_offsets = settings.Ts * np.arange(1, N + 1)
+        self.preview = PreviewCache(settings.Ts, N)
         self.log = LoopLog(len(self.outputs), len(inputs), log_limit)
         self.u0: np.ndarray | None = None  # the latest first input (None before a solve)
 
     def reset(self, t0: float) -> None:
         """Restart timing, MPC warm start and log."""
         self.schedule.reset(t0)
+        self.preview.reset(t0)
         self.mpc.reset()
         self.log.clear()
         self.u0 = None

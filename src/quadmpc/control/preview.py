@@ -1,0 +1,57 @@
+"""Reference previews on a loop's tick grid, sampled a chunk ahead.
+
+At its tick ``k`` (time ``t0 + k·Ts``) an MPC loop needs the reference at
+``t0 + (k + 1)·Ts … t0 + (k + N)·Ts`` (its prediction of ``y_1 … y_N``, thesis 3.6). Two
+consecutive previews share ``N − 1`` of those times, so :class:`PreviewCache` samples the
+reference once for a chunk of the grid ahead and hands out views of it: one vectorised
+sample every ``chunk`` ticks instead of one per tick.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quadmpc.references import ReferenceLike, ReferenceSample
+
+
+class PreviewCache:
+    """The reference on the grid ``t0 + j·Ts``, sampled ``chunk`` points at a time.
+
+    Parameters
+    ----------
+    Ts : float
+        The loop's sample time (s).
+    N : int
+        Its horizon (preview length).
+    chunk : int
+        Grid points sampled beyond the horizon at each refill.
+    """
+
+    def __init__(self, Ts: float, N: int, chunk: int = 200) -> None:
+        self.Ts, self.N, self.chunk = Ts, N, chunk
+        self.reset(0.0)
+
+    def reset(self, t0: float) -> None:
+        """Forget the samples; the grid starts at ``t0``."""
+        self.t0 = t0
+        self._ref: ReferenceLike | None = None
+        self._first = 0  # grid index of the first cached sample
+        self._sample: ReferenceSample | None = None
+
+    def window(self, reference: ReferenceLike, k: int) -> ReferenceSample:
+        """The reference at grid indices ``k + 1 … k + N`` (views into the cache)."""
+        s = self._sample
+        if (
+            s is None
+            or reference is not self._ref
+            or k + 1 < self._first
+            or k + self.N >= self._first + s.t.size
+        ):
+            self._ref, self._first = reference, k + 1
+            index = np.arange(k + 1, k + 1 + self.N + self.chunk)
+            s = self._sample = reference.sample(self.t0 + index * self.Ts)
+        i = k + 1 - self._first
+        part = slice(i, i + self.N)
+        return ReferenceSample(
+            s.t[part], s.pos[part], s.vel[part], s.acc[part], s.yaw[part], s.yaw_rate[part]
+        )
