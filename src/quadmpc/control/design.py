@@ -42,6 +42,7 @@ The rules, in order (each number is a :class:`DesignRules` field):
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -250,7 +251,7 @@ def _lqr_bandwidth(Ad: np.ndarray, Bd: np.ndarray, C: np.ndarray, r: float, Ts: 
 def _bisect(f: Callable[[float], float], target: float, lo: float, hi: float) -> float:
     """``x`` in ``[lo, hi]`` (log scale) with ``f(x) = target``, ``f`` decreasing."""
     a, b = math.log(lo), math.log(hi)
-    for _ in range(80):
+    for _ in range(60):  # 2⁻⁶⁰ of the log range: far below any rule's precision
         mid = 0.5 * (a + b)
         if f(math.exp(mid)) > target:
             a = mid
@@ -273,6 +274,7 @@ def _loop_weight(quad: Quadrotor, loop: str, Ts: float, omega: float, lag: float
     return _bisect(lambda r: _lqr_bandwidth(Ad, Bd, C, r, Ts), omega, 1e-6 * r0, 1e6 * r0)
 
 
+@functools.lru_cache(maxsize=256)  # x/y and φ/θ share their channel model
 def _observer_bandwidth(
     kind: str,
     b: float,

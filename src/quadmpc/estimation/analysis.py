@@ -154,10 +154,10 @@ def disturbance_response(
     C = observer.matrices[2]
     M = np.eye(n) - observer.gain @ C if observer.form == "current" else np.eye(n)
     g = M[:, i]
-    zinv = np.exp(-1j * omega.ravel() * Ts)
-    out = np.empty(zinv.shape, dtype=complex)
-    for k, w in enumerate(zinv):
-        out[k] = 1.0 - (1.0 - w) * np.linalg.solve(np.eye(n) - w * F, g)[i]
+    zinv = np.exp(-1j * omega.ravel() * Ts)[:, None, None]
+    # One batched solve over the frequencies: (I − z⁻¹F)·v = g at each z.
+    v = np.linalg.solve(np.eye(n) - zinv * F, np.broadcast_to(g[:, None], (zinv.size, n, 1)))
+    out = 1.0 - (1.0 - zinv[:, 0, 0]) * v[:, i, 0]
     return out.reshape(omega.shape)
 
 
