@@ -1,7 +1,11 @@
 """The embedding contract: controllers built without a scenario, reset from the full state,
-called at a compatible period (or refused), bounded logs; the object-level simulator."""
+called at a compatible period (or refused), bounded logs; the object-level simulator; the
+example that embeds a controller in a quaternion plant (examples/embed_quaternion_plant.py)."""
 
 from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -9,7 +13,7 @@ import pytest
 import quadmpc
 from quadmpc.control import CHANNELS, Controller, ControllerSettings, build_controller
 from quadmpc.errors import TimingError
-from quadmpc.references import make_reference
+from quadmpc.references import make_reference, state_on_reference
 from quadmpc.simulation import Plant, make_disturbance, simulate
 
 THESIS = quadmpc.QuadParams.preset("thesis")
@@ -87,3 +91,65 @@ def test_log_limit_bounds_the_per_solve_log(limit, kept):
     if kept:
         np.testing.assert_allclose(log["t"], 0.1 * np.arange(40 - kept, 40))  # the latest ones
     assert ctrl.loops["theta"].log.total == 40
+
+
+# -- the embedding example: quadmpc's controller in another simulator's loop ---------------
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "embed_quaternion_plant.py"
+
+
+@pytest.fixture(scope="module")
+def example():
+    spec = importlib.util.spec_from_file_location("embed_quaternion_plant", EXAMPLE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.slow
+def test_the_example_flies_fig_4_13_as_the_builtin_simulator(example):
+    """The controller of thesis-fig-4.13-preview, built without a scenario, in the example's
+    quaternion plant from its own 100 Hz loop, under the same wind (climb, entry and a
+    quarter turn)."""
+    duration = 15.0
+    flight = example.fly(duration)
+    scenario = quadmpc.load_scenario("thesis-fig-4.13-preview", {"duration": duration})
+    builtin = quadmpc.simulate_scenario(scenario)
+    assert builtin.termination is quadmpc.Termination.COMPLETED
+    np.testing.assert_allclose(flight.t, builtin.t)
+    assert flight.rmse == pytest.approx(builtin.metrics["rmse_position"], rel=0.10)
+
+
+@pytest.mark.slow
+def test_starting_on_the_circle_at_speed_gives_no_start_up_transient(example):
+    """On the circle at full speed from t = 0, in still air (the wind's error would hide a
+    transient): the largest error of the start-up (the first half-turn, 10 s) stays within
+    the steady tracking error of the loops on the circle (the next half-turn).
+
+    Started on the circle, the error grows from 0 to the loops' steady lag (1.80 cm) and
+    overshoots it by 0.2 % (measured: 1.8008 cm at 5.5 s against 1.7974 cm over 10–20 s)
+    before it settles, hence the 1 % tolerance; started level and not turning (position and
+    velocity alone on the circle) it peaks at 3.13 cm, 74 % above the steady error."""
+    reference = example.fig_4_13_circle(on_circle=True)
+    on = state_on_reference(reference, 0.0, THESIS)
+
+    def start_and_steady(x0):
+        error = example.fly(20.0, reference=reference, x0=x0, disturbances=()).error
+        return error[:10001].max(), error[10001:].max()
+
+    start, steady = start_and_steady(on)
+    assert 0.0 < start <= 1.01 * steady
+    level = on.copy()
+    level[6:] = 0.0  # on the circle at speed, but level and not turning
+    start, steady = start_and_steady(level)
+    assert start > 1.5 * steady
+
+
+def test_the_example_loop_refuses_an_incompatible_call_period(example):
+    with pytest.raises(TimingError, match="call update\\(\\) at every multiple"):
+        example.fly(0.1, call_period=0.025)  # misses the ESOs' 0.01 s ticks
+
+
+def test_the_example_runs_from_the_command_line(example, capsys):
+    flight = example.main(["--duration", "0.2", "--on-circle"])
+    assert flight.t[-1] == pytest.approx(0.2)
+    assert "quaternion plant, 0.2 s: RMSE" in capsys.readouterr().out

@@ -8,16 +8,20 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from quadmpc.errors import NonFiniteError, ParameterError, ShapeError
+from quadmpc.model import QuadParams, Quadrotor
+from quadmpc.model.frames import euler_rates
 from quadmpc.references import (
     REFERENCE_KINDS,
     Circle,
     FigureEight,
+    FunctionReference,
     Helix,
     PseudoSine,
     ReferenceSample,
     Step,
     Waypoints,
     make_reference,
+    state_on_reference,
 )
 
 # Every smooth kind, with its tangent-yaw variant where there is one.
@@ -312,3 +316,52 @@ def test_sample_rejects_bad_times():
         ref.sample(np.zeros((2, 2)))
     with pytest.raises(NonFiniteError, match="t"):
         ref.sample([0.0, math.nan])
+
+
+# -- the vehicle's state on a reference (differential flatness) -----------------------------
+DRAG_VEHICLE = QuadParams.preset("thesis").replace(drag=(0.4, 0.6, 0.8))
+
+
+@pytest.mark.parametrize("name", ["circle-tangent-cw", "figure-eight-tangent", "pseudo-sine"])
+def test_state_on_reference_flies_the_reference(name):
+    """The flat state with the thrust ``m·‖a + g·e3 + (c/m)·v‖`` gives the reference's
+    acceleration in the plant's equations (2.7–2.9, drag included), and its body rates turn
+    the Euler angles as the state itself moves along the reference (2.28)."""
+    ref, vehicle = SMOOTH[name], DRAG_VEHICLE
+    t = np.linspace(6.0, 30.0, 9)
+    x = state_on_reference(ref, t, vehicle)
+    s = ref.sample(t)
+    np.testing.assert_allclose(x[:, 0:3], s.pos)
+    np.testing.assert_allclose(x[:, 3:6], s.vel)
+    np.testing.assert_allclose(x[:, 8], s.yaw)
+    specific = s.acc + np.array(vehicle.drag) / vehicle.mass * s.vel + [0.0, 0.0, vehicle.g]
+    quad = Quadrotor(vehicle)
+    for k in range(t.size):
+        thrust = vehicle.mass * np.linalg.norm(specific[k])
+        dx = quad.derivative_u(x[k], [thrust, 0.0, 0.0, 0.0])
+        np.testing.assert_allclose(dx[3:6], s.acc[k], atol=1e-12)
+    h = 1e-4
+    change = state_on_reference(ref, t + h, vehicle) - state_on_reference(ref, t - h, vehicle)
+    np.testing.assert_allclose(
+        euler_rates(x[:, 6:9], x[:, 9:12]), change[:, 6:9] / (2 * h), rtol=0, atol=1e-6
+    )
+
+
+def test_state_on_reference_at_rest_and_its_shapes():
+    ref = Circle()  # at rest at its start point: level, no rates
+    x = state_on_reference(ref, 0.0, QuadParams.preset("thesis"))
+    assert x.shape == (12,)
+    np.testing.assert_allclose(x[0:3], ref.initial_position)
+    np.testing.assert_allclose(x[3:], 0.0, atol=1e-9)
+    assert state_on_reference(ref, [1.0, 2.0], QuadParams.preset("thesis")).shape == (2, 12)
+
+
+def test_state_on_reference_refuses_free_fall():
+    g = QuadParams.preset("thesis").g
+    falling = FunctionReference(
+        lambda t: np.column_stack([0 * t, 0 * t, -0.5 * g * t**2]),
+        velocity=lambda t: np.column_stack([0 * t, 0 * t, -g * t]),
+        acceleration=lambda t: np.tile([0.0, 0.0, -g], (t.size, 1)),
+    )
+    with pytest.raises(ParameterError, match="free fall at t = 0"):
+        state_on_reference(falling, 0.0, QuadParams.preset("thesis"))

@@ -4,6 +4,8 @@ Any object following :class:`ReferenceLike` (a vectorised ``sample(t)`` returnin
 :class:`ReferenceSample`, an ``initial_position`` and an ``initial_yaw``) can drive a
 controller: the built-in kinds of :func:`make_reference`, :class:`FunctionReference`,
 :class:`SampledReference`, or a subclass of :class:`Reference` implementing ``evaluate``.
+:func:`state_on_reference` gives the vehicle's 12-state on a reference (differential
+flatness), to start a run on a trajectory at speed.
 """
 
 from quadmpc.references.analytic import (
@@ -17,6 +19,7 @@ from quadmpc.references.analytic import (
     make_reference,
 )
 from quadmpc.references.base import Reference, ReferenceLike, ReferenceSample
+from quadmpc.references.flatness import state_on_reference
 from quadmpc.references.sampled import FunctionReference, SampledReference
 
 __all__ = [
@@ -33,4 +36,5 @@ __all__ = [
     "Step",
     "Waypoints",
     "make_reference",
+    "state_on_reference",
 ]
