@@ -33,6 +33,8 @@ from quadmpc._validate import positive
 from quadmpc.adrc.controller import LADRC
 from quadmpc.adrc.process import SecondOrderProcess
 from quadmpc.errors import ParameterError
+from quadmpc.estimation import ESO, DiscreteESO
+from quadmpc.model.integrate import rk4_step
 from quadmpc.result import Termination
 
 Parameter = Literal["K", "D", "T"]
@@ -205,7 +207,8 @@ def simulate_loop(
         raise ParameterError(
             f"need 0 ≤ r_time < d_time < t_end, got {r_time!r}, {d_time!r}, {t_end!r}"
         )
-    h = controller.observer.Ts if controller.discrete else positive(dt, "dt")
+    observer = controller.observer
+    h = observer.Ts if isinstance(observer, DiscreteESO) else positive(dt, "dt")
     t = np.arange(round(t_end / h) + 1) * h
     r = np.where(t >= round(r_time / h) * h - 0.5 * h, r_amp, 0.0)
     d = np.where(t >= round(d_time / h) * h - 0.5 * h, d_amp, 0.0)
@@ -241,17 +244,19 @@ def _run_continuous(
     limit: float,
 ) -> tuple[np.ndarray, ...]:
     observer = controller.observer
+    assert isinstance(observer, ESO)  # a continuous controller
     h = float(t[1] - t[0])
     z = np.zeros(5)  # [y, ẏ, x̂_1, x̂_2, x̂_3], process and observer at rest
     log = np.full((t.size, 5), np.nan)
     u = np.full(t.size, np.nan)
     f = np.full(t.size, np.nan)
 
-    def rhs(z: np.ndarray, rk: float, dk: float) -> np.ndarray:
+    def rhs(z: np.ndarray, rk: float, dk: float, _: None, out: np.ndarray) -> None:
         uk = controller.control(rk, z[2:])
-        return np.concatenate(
-            (process.derivative(z[:2], uk, dk), observer.derivative(z[2:], z[0], uk))
-        )
+        out[:2] = process.derivative(z[:2], uk, dk)
+        out[2:] = observer.derivative(z[2:], z[0], uk)
+
+    nxt = np.empty_like(z)
 
     for k in range(t.size):
         if not np.all(np.abs(z) < limit):
@@ -259,11 +264,8 @@ def _run_continuous(
         log[k] = z
         u[k] = controller.control(r[k], z[2:])
         f[k] = process.total_disturbance(z[:2], u[k], d[k], observer.b0)
-        k1 = rhs(z, r[k], d[k])
-        k2 = rhs(z + 0.5 * h * k1, r[k], d[k])
-        k3 = rhs(z + 0.5 * h * k2, r[k], d[k])
-        k4 = rhs(z + h * k3, r[k], d[k])
-        z = z + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        rk4_step(rhs, z, r[k], r[k], r[k], d[k], None, h, nxt)
+        z, nxt = nxt, z
     return log[:, 0], log[:, 2], u, f, log[:, 4]
 
 
@@ -276,6 +278,7 @@ def _run_discrete(
     limit: float,
 ) -> tuple[np.ndarray, ...]:
     observer = controller.observer
+    assert isinstance(observer, DiscreteESO)  # a discrete controller
     Ad, Bd = process.discretize(float(t[1] - t[0]))
     y, y_hat, u, f, f_hat = (np.full(t.size, np.nan) for _ in range(5))
     x = np.zeros(2)
@@ -418,7 +421,7 @@ class LadrcResult:
         runs = tuple(
             LadrcRun(
                 i["name"],
-                *(series.loc[series["run"] == i["name"], c].to_numpy() for c in LADRC_COLUMNS),
+                **{c: series.loc[series["run"] == i["name"], c].to_numpy() for c in LADRC_COLUMNS},
                 process=SecondOrderProcess(**i["process"]),
                 settings=i["settings"],
                 metrics=run_metrics,
@@ -525,7 +528,7 @@ def robustness_family(
     """
     if parameter not in ROBUSTNESS_VALUES:
         raise ParameterError(f"parameter: expected one of 'K', 'D', 'T', got {parameter!r}")
-    runner = discrete_example if discrete else continuous_example
+    runner: Callable[..., LadrcResult] = discrete_example if discrete else continuous_example
     runs = []
     for value in ROBUSTNESS_VALUES[parameter] if values is None else values:
         (run,) = runner(**{parameter: float(value)}).runs

@@ -14,6 +14,7 @@ import numpy as np
 from quadmpc._validate import positive
 from quadmpc.errors import ParameterError
 from quadmpc.model import zoh
+from quadmpc.model.integrate import rk4_step
 
 
 def _process_matrices(K: float, D: float, T: float) -> tuple[np.ndarray, np.ndarray]:
@@ -88,13 +89,24 @@ class SecondOrderProcess:
             Ad, Bd = _process_zoh(self.K, self.D, self.T, positive(dt, "dt"))
             return Ad @ np.asarray(x, dtype=float) + Bd @ np.array([u, d], dtype=float)
         if method == "rk4":
-            dt = positive(dt, "dt")
-            k1 = self.derivative(x, u, d)
-            k2 = self.derivative(x + 0.5 * dt * k1, u, d)
-            k3 = self.derivative(x + 0.5 * dt * k2, u, d)
-            k4 = self.derivative(x + dt * k3, u, d)
-            return x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            out = np.empty(2)
+            rk4_step(
+                self._derivative_into,
+                np.asarray(x, dtype=float),
+                u,
+                u,
+                u,
+                d,
+                None,
+                positive(dt, "dt"),
+                out,
+            )
+            return out
         raise ParameterError(f"method: expected 'exact' or 'rk4', got {method!r}")
+
+    def _derivative_into(self, x: np.ndarray, u: float, d: float, _: None, out: np.ndarray) -> None:
+        """:meth:`derivative` in the form of :func:`~quadmpc.model.integrate.rk4_step`."""
+        out[:] = self.derivative(x, u, d)
 
     def total_disturbance(self, x: np.ndarray, u: float, d: float, b0: float) -> float:
         """The generalized disturbance ``f = ÿ − b0·u`` that an ESO with gain b0 sees (4.13)."""

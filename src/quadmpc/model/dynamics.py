@@ -30,11 +30,13 @@ import math
 
 import numba
 import numpy as np
+from numba.extending import register_jitable
 
 from quadmpc._validate import as_array, positive
 from quadmpc.errors import NonFiniteError, ParameterError
 from quadmpc.model.actuators import CommandDelay, delay_steps
 from quadmpc.model.frames import euler_rates_kernel
+from quadmpc.model.integrate import rk4_step
 from quadmpc.model.linearize import jacobians
 from quadmpc.model.names import (
     DISTURBANCE_NAMES,
@@ -97,8 +99,8 @@ def param_vector(params: QuadParams) -> np.ndarray:
 
 # Inlined at numba level into the RK4 steps: keeps the batch kernel as fast as it was with
 # a dedicated held-input RK4 (LLVM alone does not inline it into the four-stage step).
-@numba.njit(cache=True, fastmath=False, inline="always")
-def _derivative_into(x, U, d, pv, out):  # pragma: no cover - compiled
+@register_jitable(inline="always")
+def _derivative(x, U, d, pv, out):  # pragma: no cover - compiled
     """State derivative of the rigid body for body inputs U = [F, τx, τy, τz].
 
     Translational: v̇ = (F/m)·R·e3 − g·e3 − (c/m)·v + d[0:3]       (2.7–2.9, corrected)
@@ -124,36 +126,15 @@ def _derivative_into(x, U, d, pv, out):  # pragma: no cover - compiled
     out[11] = (U[3] + (Ix - Iy) * p * q) / Iz + d[5]
 
 
-@numba.njit(cache=True)
-def _rk4_stages_into(x, U0, Uh, U1, d, pv, dt, out):  # pragma: no cover - compiled
-    """One classical Runge-Kutta step with the body input U(t) known over the step.
-
-    ``U0``, ``Uh``, ``U1`` are U at the start, the middle and the end of the step (the RK4
-    stages' times); ``d`` is held.
-    """
-    k1 = np.empty(12)
-    k2 = np.empty(12)
-    k3 = np.empty(12)
-    k4 = np.empty(12)
-    tmp = np.empty(12)
-    _derivative_into(x, U0, d, pv, k1)
-    for i in range(12):
-        tmp[i] = x[i] + 0.5 * dt * k1[i]
-    _derivative_into(tmp, Uh, d, pv, k2)
-    for i in range(12):
-        tmp[i] = x[i] + 0.5 * dt * k2[i]
-    _derivative_into(tmp, Uh, d, pv, k3)
-    for i in range(12):
-        tmp[i] = x[i] + dt * k3[i]
-    _derivative_into(tmp, U1, d, pv, k4)
-    for i in range(12):
-        out[i] = x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+_derivative_into = numba.njit(cache=True)(_derivative)
+"""The rigid-body derivative compiled on its own, for Python callers."""
 
 
 @numba.njit(cache=True)
 def _rk4_into(x, U, d, pv, dt, out):  # pragma: no cover - compiled
-    """One classical Runge-Kutta step with U and d held over the step."""
-    _rk4_stages_into(x, U, U, U, d, pv, dt, out)
+    """One RK4 step of the rigid body (:func:`~quadmpc.model.integrate.rk4_step`) with U
+    and d held over the step."""
+    rk4_step(_derivative, x, U, U, U, d, pv, dt, out)
 
 
 @numba.njit(cache=True)
@@ -180,7 +161,7 @@ def _advance(x0, U, d_steps, pv, dt, states_out):  # pragma: no cover - compiled
     x = x0.copy()
     nxt = np.empty(12)
     for k in range(d_steps.shape[0]):
-        _rk4_into(x, U, d_steps[k], pv, dt, nxt)
+        rk4_step(_derivative, x, U, U, U, d_steps[k], pv, dt, nxt)
         if not _accept(nxt, x, states_out, k):
             return k
     return d_steps.shape[0]
@@ -246,7 +227,7 @@ def _advance_motors(
             w1[i] = wc[i] if s[i] == sc[i] else s[i] * s[i]
         _body_input_into(M, eff, wh, Uh)
         _body_input_into(M, eff, w1, U1)
-        _rk4_stages_into(x, U0, Uh, U1, d_steps[k], pv, dt, nxt)
+        rk4_step(_derivative, x, U0, Uh, U1, d_steps[k], pv, dt, nxt)
         for i in range(4):
             if not math.isfinite(w1[i]):
                 return k

@@ -1,0 +1,81 @@
+"""The one classical Runge–Kutta (RK4) step of the package.
+
+:func:`rk4_step` integrates ``ẋ = f(x, u(t), d, params)`` over one step with ``d`` held
+and ``u`` known at the three RK4 stage times (start, middle, end of the step). It serves
+both kinds of caller from one source:
+
+* compiled code: the quadrotor kernels of :mod:`quadmpc.model.dynamics` call it with their
+  rigid-body derivative, and numba compiles it into them (``register_jitable``; the
+  derivative is a jitable plain function, so the kernels stay cacheable, which a numba
+  dispatcher passed as an argument would not allow);
+* Python code: the LADRC process and experiments of :mod:`quadmpc.adrc` call it with
+  Python derivatives, and it runs as plain Python.
+
+The update is written element by element, in the order of the textbook formula, so the
+compiled kernels allocate nothing beyond their stage buffers and the Python callers get
+the same floating-point results as the vectorised formula.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from numba.extending import register_jitable
+
+Derivative = Callable[[np.ndarray, Any, Any, Any, np.ndarray], None]
+"""``f(x, u, d, params, out)``: writes ``ẋ`` into ``out``."""
+
+
+@register_jitable(inline="always")
+def rk4_step(
+    f: Derivative,
+    x: np.ndarray,
+    u0: Any,
+    uh: Any,
+    u1: Any,
+    d: Any,
+    params: Any,
+    dt: float,
+    out: np.ndarray,
+) -> None:
+    """One classical RK4 step of ``ẋ = f(x, u(t), d, params)``, written into ``out``.
+
+    Parameters
+    ----------
+    f : callable
+        ``f(x, u, d, params, out)`` writes the derivative at ``x`` into ``out``.
+    x : numpy.ndarray, shape (n,)
+        State at the start of the step.
+    u0, uh, u1
+        Input at the start, the middle and the end of the step (the same object for an
+        input held over the step).
+    d, params
+        Held over the step and passed to ``f`` as they are.
+    dt : float
+        Step (s).
+    out : numpy.ndarray, shape (n,)
+        Receives the state at the end of the step (may not be ``x``).
+    """
+    n = x.size
+    k1 = np.empty(n)
+    k2 = np.empty(n)
+    k3 = np.empty(n)
+    k4 = np.empty(n)
+    tmp = np.empty(n)
+    f(x, u0, d, params, k1)
+    for i in range(n):
+        tmp[i] = x[i] + 0.5 * dt * k1[i]
+    f(tmp, uh, d, params, k2)
+    for i in range(n):
+        tmp[i] = x[i] + 0.5 * dt * k2[i]
+    f(tmp, uh, d, params, k3)
+    for i in range(n):
+        tmp[i] = x[i] + dt * k3[i]
+    f(tmp, u1, d, params, k4)
+    for i in range(n):
+        out[i] = x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+__all__ = ["rk4_step"]
