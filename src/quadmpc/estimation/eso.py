@@ -107,7 +107,7 @@ def eso_model(
     return A, B, C
 
 
-def eso_gains(order: int, poles: float | Sequence[float]) -> np.ndarray:
+def eso_gains(order: int, poles: float | Sequence[float] | np.ndarray) -> np.ndarray:
     """Continuous ESO gains β placing the eigenvalues of ``A − β·C`` (4.4, 4.18).
 
     For the chain of integrators ``det(sI − (A − β·C)) = s^(n+1) + β_1·s^n + … + β_(n+1)``,
@@ -164,7 +164,7 @@ def discrete_eso_gains_closed_form(z_eso: float, Ts: float) -> np.ndarray:
 def discrete_eso_gains(
     order: int,
     Ts: float,
-    z_poles: float | Sequence[complex],
+    z_poles: float | Sequence[complex] | np.ndarray,
     form: Form = "current",
     drag: float = 0.0,
 ) -> np.ndarray:
@@ -314,9 +314,11 @@ class DiscreteESO(DiscreteLuenberger):
         form = check_form(form)
         if (s_eso is None) == (z_poles is None):
             raise ParameterError("give exactly one of s_eso or z_poles")
-        if s_eso is not None:
-            z_poles = np.exp(pole_array(s_eso, "s_eso", n + 1, discrete=False) * Ts)
-        z = pole_array(z_poles, "z_poles", n + 1, discrete=True)
+        if s_eso is None:
+            z = pole_array(z_poles, "z_poles", n + 1, discrete=True)
+        else:
+            s = pole_array(s_eso, "s_eso", n + 1, discrete=False)
+            z = pole_array(np.exp(s * Ts), "z_poles", n + 1, discrete=True)
         closed_form = n == 2 and form == "current" and drag == 0.0
         if closed_form and np.all(z == z[0]) and z[0].imag == 0.0:
             beta = discrete_eso_gains_closed_form(z[0].real, Ts)
@@ -366,7 +368,7 @@ class DiscreteESO(DiscreteLuenberger):
         """Latest total-disturbance estimate f̂ (units of y⁽ⁿ⁾, e.g. m/s² or rad/s²)."""
         return float(self._x[self._n])
 
-    def update(self, y: float, u_prev: float) -> np.ndarray:
+    def update(self, y: object, u_prev: object) -> np.ndarray:
         """Process ``y(k)`` and the input applied during the previous period, ``u(k−1)``.
 
         With saturating actuators pass the *applied* (saturated) input, so the observer's

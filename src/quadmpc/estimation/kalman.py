@@ -275,8 +275,10 @@ class DisturbanceKalmanFilter(AugmentedObserver):
         sigma_f = positive(disturbance_rate_std, "disturbance_rate_std")
         sigma_v = positive(velocity_rate_std, "velocity_rate_std", allow_zero=True)
         if position_std is None:
+            assert velocity_std is not None  # checked above
             A, B, E, C = [[-drag]], [[b]], [[1.0]], np.eye(1)
-            R, Q_x = [[positive(velocity_std, "velocity_std") ** 2]], [[sigma_v**2]]
+            R = np.array([[positive(velocity_std, "velocity_std") ** 2]])
+            Q_x = np.array([[sigma_v**2]])
         else:
             A = [[0.0, 1.0], [0.0, -drag]]
             B, E = [[0.0], [b]], [[0.0], [1.0]]

@@ -17,7 +17,7 @@ or a mapping ``label → SimResult`` (an overlay; the reference is drawn from th
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, TypeAlias
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -30,11 +30,11 @@ if TYPE_CHECKING:
 
     from quadmpc.simulation.result import SimResult
 
-    Runs = SimResult | Mapping[str, SimResult]
+    Runs: TypeAlias = SimResult | Mapping[str, SimResult]
 
-_REF_STYLE = {"color": "k", "ls": "--", "lw": 1.0}
-_BOUND_STYLE = {"color": "0.45", "ls": "--", "lw": 0.8}
-_LOOP_BOUND_STYLE = {"color": "C3", "ls": ":", "lw": 1.0}
+_REF_STYLE: dict[str, Any] = {"color": "k", "ls": "--", "lw": 1.0}
+_BOUND_STYLE: dict[str, Any] = {"color": "0.45", "ls": "--", "lw": 0.8}
+_LOOP_BOUND_STYLE: dict[str, Any] = {"color": "C3", "ls": ":", "lw": 1.0}
 _ANGLES = (("phi", 6, "roll φ (deg)"), ("theta", 7, "pitch θ (deg)"), ("psi", 8, "yaw ψ (deg)"))
 _INPUT_LABELS = {
     "F": "thrust F (N)",
