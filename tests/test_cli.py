@@ -65,19 +65,21 @@ def main_job(tmp_path_factory) -> Path:
     assert re.fullmatch(r"thesis-fig-4\.13-\d{8}-\d{6}", folder.name)
     assert "Traceback" not in proc.stderr
     (folder / "stdout.txt").write_text(proc.stdout)  # for the table test; not a run file
+    (folder / "stderr.txt").write_text(proc.stderr)
     return folder
 
 
 def test_run_writes_every_file(main_job):
     expected = set(DATA_FILES) | {f"{s}.{ext}" for s in FIGURES for ext in ("png", "pdf")}
-    expected.add("stdout.txt")
+    expected |= {"stdout.txt", "stderr.txt"}
     assert {p.name for p in main_job.iterdir()} == expected
 
 
 def test_run_time_series_reloads_to_the_same_arrays(main_job):
     saved = load_result(main_job)
     again = simulate(load_scenario(main_job / "scenario.yaml"))
-    assert load_scenario_of(main_job).duration == 2.0 and len(saved.t) == 2001
+    # Logged at the controller's base rate (10 ms): 200 ticks and the last state.
+    assert load_scenario_of(main_job).duration == 2.0 and len(saved.t) == 201
     for name in ("t", "x", "U", "w", "d_true", "d_est", "ref_pos"):
         np.testing.assert_array_equal(getattr(saved, name), getattr(again, name), err_msg=name)
     csv = pd.read_csv(main_job / "timeseries.csv")
@@ -92,6 +94,15 @@ def test_run_prints_the_metrics_table(main_job):
     for key in ("rmse_x", "rmse_z", "disturbance_rmse_az", "fallbacks_total"):
         assert rows[key] == [f"{record['metrics'][key]:.4g}"], key
     assert rows["fallbacks_total"] == ["0"]
+
+
+def test_run_prints_where_the_time_went(main_job):
+    (line,) = [s for s in (main_job / "stderr.txt").read_text().splitlines() if "timing:" in s]
+    record = json.loads((main_job / "metrics.json").read_text())
+    steady = record["metrics"]["real_time_factor_steady"]
+    assert f"= {steady:.0f}x real time (steady state)" in line
+    for part in ("build", "setup", "first tick", "saving", "figures"):
+        assert re.search(rf"{part}[^,]* \d+\.\d\d s", line), part
 
 
 def test_show_redraws_from_the_saved_folder(main_job, tmp_path):

@@ -455,3 +455,27 @@ def test_dryden_in_a_scenario_closed_loop():
     assert r.termination == Termination.COMPLETED
     assert np.all(np.isfinite(r.x))
     assert 0.2 < r.d_true[:, 0].mean() < 0.8 and np.all(r.d_true[:, 3:] == 0)
+
+
+@pytest.mark.parametrize(
+    "spec",
+    [
+        {"kind": "random-wind"},
+        {"kind": "dryden", "torque_per_gust": [0.1, 0.2, 0.05]},
+        {"kind": "step", "t0": 0.37},
+        {"kind": "sum", "components": [{"kind": "random-wind"}, {"kind": "sinusoidal-gust"}]},
+    ],
+)
+def test_sampled_in_stretches_equals_sampled_at_once(spec):
+    params = dict(spec)
+    dist = make_disturbance(params.pop("kind"), **params)
+    t = np.arange(3001) * 0.001
+    whole = dist.sample(t, np.random.default_rng(3))
+    sample = dist.chunks(np.random.default_rng(3))
+    parts = [sample(t[a:b]) for a, b in ((0, 1), (1, 700), (700, 701), (701, 3001))]
+    np.testing.assert_array_equal(np.vstack(parts), whole)
+
+
+def test_a_sum_of_two_random_parts_is_sampled_at_once():
+    both = make_disturbance("sum", components=[{"kind": "random-wind"}, {"kind": "dryden"}])
+    assert both.chunks(np.random.default_rng(0)) is None

@@ -20,6 +20,7 @@ LAYERS = {
     "_interrupt": 0,
     "_lifeline": 0,
     "_validate": 0,
+    "_threads": 0,
     "result": 0,
     "model": 1,
     "references": 1,

@@ -120,8 +120,11 @@ def test_circle_in_wind_all_axes_eso_halves_rmse(preset_runs):
         "eso6": all_axes.metrics["rmse_position"],
     }
     assert rmse["eso6"] <= 0.5 * rmse["none"], rmse
-    # The same wind was applied to every variant.
-    np.testing.assert_array_equal(none.d_true, all_axes.d_true)
+    # The same wind was applied to every variant (each logged at its controller's base
+    # rate: compare at the times both logged).
+    at = np.searchsorted(all_axes.t, none.t)
+    np.testing.assert_array_equal(all_axes.t[at], none.t)
+    np.testing.assert_array_equal(none.d_true, all_axes.d_true[at])
 
 
 def test_loop_timing_exact_over_100_s():
@@ -146,7 +149,7 @@ def test_loop_timing_exact_over_100_s():
 
 
 def test_hand_written_loop_equals_simulate():
-    sc = quadmpc.load_scenario("thesis-fig-4.13", {"duration": 3.0})
+    sc = quadmpc.load_scenario("thesis-fig-4.13", {"duration": 3.0, "log.rate": "plant"})
     r = quadmpc.simulate_scenario(sc)
     quad = Quadrotor(sc.vehicle.params())
     ctrl = sc.make_controller()

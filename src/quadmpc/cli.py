@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import functools
 import json
+import math
 import os
 import platform
 import re
@@ -99,7 +100,7 @@ RUN_METRICS = (
     "disturbance_rmse_*",
     "fallbacks_total",
     "saturation_fraction",
-    "real_time_factor",
+    "real_time_factor_steady",
     "iae",
     "disturbance_peak",
     "disturbance_recovery_time",
@@ -494,6 +495,24 @@ def _present(
             typer.echo(f"{label or res.name}: {res.message}", err=True)
 
 
+def timing_line(result: RunResult, *, saving: float, figures: float) -> str:
+    """Where a run's wall-clock time went, each part on its own: building the parts, the
+    simulator's setup, its first controller tick (loading or compiling the compiled code),
+    the steady-state real-time factor of the ticks after it, saving and figures."""
+    timing = getattr(result, "timing", {})
+    parts = []
+    if "steady" in timing:
+        steady = result.metrics.get("real_time_factor_steady", math.nan)
+        parts += [
+            f"build {timing.get('build', math.nan):.2f} s",
+            f"setup {timing['setup']:.2f} s",
+            f"first tick (code load/compile) {timing['first_tick']:.2f} s",
+            f"simulation {timing['steady']:.2f} s = {steady:.0f}x real time (steady state)",
+        ]
+    parts += [f"saving {saving:.2f} s", f"figures {figures:.2f} s"]
+    return "timing: " + ", ".join(parts)
+
+
 # -- commands --------------------------------------------------------------------------------
 @app.command("list")
 def list_command() -> None:
@@ -531,11 +550,15 @@ def run(
         replacing = _has_run(target)
         staged = StagedFolder(target)
         result = _fly(sc, staged, replacing=replacing)
+    saving = time.perf_counter()
     folder = _keep(result, sc, staged, csv=csv, replacing=replacing)
+    drawing = time.perf_counter()
     interrupted = result.termination.value == "interrupted"
     if not (no_plot or interrupted):  # an interrupted command ends now: show draws them
         _draw(result.figures, folder)
+    done = time.perf_counter()
     _present({"": result}, {"": folder / METRICS_FILE}, as_json=as_json, patterns=metric)
+    typer.echo(timing_line(result, saving=drawing - saving, figures=done - drawing), err=True)
     typer.echo(f"saved to {folder}", err=True)
     if interrupted:
         raise typer.Exit(_interrupt.status())

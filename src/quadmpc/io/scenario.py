@@ -21,6 +21,7 @@ import math
 import operator
 import re
 import reprlib
+import time
 import types
 import typing
 from collections.abc import Callable, Mapping, Sequence
@@ -41,6 +42,8 @@ from pydantic import (
     model_validator,
 )
 
+from quadmpc._threads import one_blas_thread
+from quadmpc._validate import integer_multiple
 from quadmpc.adrc import EXPERIMENTS, LadrcResult
 from quadmpc.control import (
     ControllerSettings,
@@ -530,6 +533,22 @@ class InitialConfig(_Model):
     yaw: Quantity | None = None
 
 
+class LogConfig(_Model):
+    """What a flight keeps of its time series (the metrics always use every plant step)."""
+
+    rate: Literal["controller", "plant"] | PosFloat = "controller"
+    """Logged samples per second: ``controller`` (its base rate), ``plant`` (every plant
+    step) or a rate in Hz whose period is a multiple of ``plant.dt``."""
+    precision: Literal["float64", "float32"] = "float64"
+    """Floating type of the logged signals (``float32`` halves the log and its files)."""
+
+    def period(self, dt: float) -> float | None:
+        """Seconds between logged samples (None: the controller's base period)."""
+        if self.rate == "controller":
+            return None
+        return dt if self.rate == "plant" else 1.0 / self.rate
+
+
 class QuadrotorScenario(_Model):
     """A closed-loop quadrotor flight (thesis Chapter 3 and Section 4.7)."""
 
@@ -551,6 +570,7 @@ class QuadrotorScenario(_Model):
     initial: InitialConfig = Field(default_factory=InitialConfig)
     faults: Annotated[list[MotorFaultConfig], Field(max_length=100)] = Field(default_factory=list)
     """Motor faults of the plant (the controllers are not told)."""
+    log: LogConfig = Field(default_factory=LogConfig)
 
     @model_validator(mode="before")
     @classmethod
@@ -589,6 +609,15 @@ class QuadrotorScenario(_Model):
                 f"duration: {self.duration:g} s at plant.dt = {self.plant.dt:g} s is {steps:.3g} "
                 f"plant steps; at most {MAX_PLANT_STEPS:.0e} (a run needs ~650 bytes a step)"
             )
+        period = self.log.period(self.plant.dt)
+        if period is not None:
+            try:
+                integer_multiple(period, self.plant.dt, "log.rate")
+            except ParameterError:
+                raise ValueError(
+                    f"log.rate: {self.log.rate:g} Hz is a period of {period:g} s, not a multiple "
+                    f"of plant.dt = {self.plant.dt:g} s"
+                ) from None
         _can_hover(self.plant_params(), self.plant.mismatch, "plant.mismatch", "the plant")
         self.make_reference()
         self.make_disturbances()
@@ -670,31 +699,41 @@ class QuadrotorScenario(_Model):
         return x0
 
     def run(self, progress: Callable[[float], None] | None = None) -> SimResult:
-        """Build every part and fly it (:func:`quadmpc.simulate`)."""
-        ref = self.make_reference()
+        """Build every part and fly it (:func:`quadmpc.simulate`), with one BLAS thread
+        (:func:`quadmpc._threads.one_blas_thread`); ``timing["build"]`` is the time taken
+        to build the parts."""
+        start = time.perf_counter()
         try:
-            return simulate(
-                self.make_plant(),
-                self.make_controller(),
-                ref,
-                duration=self.duration,
-                dt=self.plant.dt,
-                disturbances=self.make_disturbances(),
-                sensors=self.sensors.suite(),
-                x0=self.initial_state(ref),
-                seed=self.seed,
-                envelope=Envelope(
-                    self.plant.max_error,
-                    self.plant.max_tilt,
-                    self.plant.max_rate,
-                    self.plant.max_distance,
-                ),
-                name=self.name,
-                meta={"figure": self.figure, "description": self.description},
-                progress=progress,
-            )
+            with one_blas_thread():
+                ref = self.make_reference()
+                controller = self.make_controller()
+                build = time.perf_counter() - start
+                result = simulate(
+                    self.make_plant(),
+                    controller,
+                    ref,
+                    duration=self.duration,
+                    dt=self.plant.dt,
+                    disturbances=self.make_disturbances(),
+                    sensors=self.sensors.suite(),
+                    x0=self.initial_state(ref),
+                    seed=self.seed,
+                    envelope=Envelope(
+                        self.plant.max_error,
+                        self.plant.max_tilt,
+                        self.plant.max_rate,
+                        self.plant.max_distance,
+                    ),
+                    name=self.name,
+                    meta={"figure": self.figure, "description": self.description},
+                    progress=progress,
+                    log_period=self.log.period(self.plant.dt),
+                    log_dtype=self.log.precision,
+                )
         except ParameterError as exc:
             raise ConfigError(str(exc)) from None
+        result.timing["build"] = build
+        return result
 
     def to_dict(self) -> dict[str, Any]:
         """The fully resolved scenario as plain data (for ``scenario.yaml``)."""

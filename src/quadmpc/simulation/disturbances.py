@@ -42,7 +42,7 @@ for: a mean wind plus MIL-F-8785C Dryden turbulence, turned into accelerations b
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from types import MappingProxyType
 from typing import Any, ClassVar
 
@@ -129,6 +129,15 @@ class Disturbance(ABC):
     def _evaluate(self, t: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Return the (n, 6) disturbance at validated times ``t`` (n,)."""
 
+    #: Whether :meth:`_evaluate` is a function of each time alone (draws nothing).
+    _elementwise: ClassVar[bool] = False
+
+    def chunks(self, rng: np.random.Generator) -> Callable[[np.ndarray], np.ndarray] | None:
+        """A function that samples consecutive stretches of a time grid, in order, giving
+        what :meth:`sample` gives on the whole grid; ``None`` if this kind cannot (the
+        simulator then samples the whole grid at once)."""
+        return (lambda t: self._evaluate(t, rng)) if self._elementwise else None
+
     @abstractmethod
     def describe(self) -> str:
         """One-line human-readable summary for listings."""
@@ -191,14 +200,27 @@ class RandomWind(Disturbance):
         self.correlation_time = tau
 
     def _evaluate(self, t: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        xi = rng.standard_normal((t.size, ND)) * self.std
-        ratio = np.diff(t)[:, None] / self.correlation_time
-        a = np.exp(-ratio)
-        b = np.sqrt(-np.expm1(-2.0 * ratio))
-        out = np.empty((t.size, ND))
-        if t.size:
-            _gauss_markov(a, b, xi, out)
-        return out + self.mean
+        return self.chunks(rng)(t)
+
+    def chunks(self, rng: np.random.Generator) -> Callable[[np.ndarray], np.ndarray]:
+        last: tuple[float, np.ndarray] | None = None  # the last time and process value
+
+        def sample(t: np.ndarray) -> np.ndarray:
+            nonlocal last
+            if t.size == 0:
+                return np.empty((0, ND))
+            xi = rng.standard_normal((t.size, ND)) * self.std
+            if last is not None:  # continue from the last value: one step more, dropped
+                t, xi = np.concatenate([[last[0]], t]), np.vstack([last[1], xi])
+            ratio = np.diff(t)[:, None] / self.correlation_time
+            out = np.empty((t.size, ND))
+            _gauss_markov(np.exp(-ratio), np.sqrt(-np.expm1(-2.0 * ratio)), xi, out)
+            if last is not None:
+                out = out[1:]
+            last = (float(t[-1]), out[-1].copy())
+            return out + self.mean
+
+        return sample
 
     def describe(self) -> str:
         return (
@@ -217,6 +239,7 @@ class Constant(Disturbance):
     """
 
     kind = "constant"
+    _elementwise = True
 
     def __init__(self, *, value: object = THESIS_WIND_MEAN) -> None:
         self.value = _channels(value, "value")
@@ -242,6 +265,7 @@ class Step(Disturbance):
     """
 
     kind = "step"
+    _elementwise = True
 
     def __init__(
         self, *, value: object = THESIS_WIND_MEAN, t0: float = 5.0, t1: float | None = None
@@ -276,6 +300,7 @@ class Gust(Disturbance):
     """
 
     kind = "sinusoidal-gust"
+    _elementwise = True
 
     def __init__(
         self,
@@ -315,8 +340,9 @@ def _state_space(
     c: np.ndarray,
     offset: np.ndarray,
     out: np.ndarray,
-) -> None:
-    """``out[k] = c·x[k] + offset``, ``x[k+1] = phi[j]·x[k] + noise[j]·xi[k]`` (``j = index[k]``).
+) -> np.ndarray:
+    """``out[k] = c·x[k] + offset``, ``x[k+1] = phi[j]·x[k] + noise[j]·xi[k]`` (``j = index[k]``);
+    returns the last state ``x[len(out) − 1]``.
 
     The matrix form of :func:`_gauss_markov` (one transition and noise factor per distinct
     step, ``x[0] = x0``), with the output map applied in the same pass.
@@ -337,6 +363,7 @@ def _state_space(
                     acc += phi[j, r, s] * x[s] + noise[j, r, s] * xi[k, s]
                 nxt[r] = acc
             x, nxt = nxt, x
+    return x
 
 
 def _covariance_factor(cov: np.ndarray) -> np.ndarray:
@@ -531,17 +558,31 @@ class Dryden(Disturbance):
         self._offset[:3] = self.drag_per_mass * self.mean_wind_speed * np.array([cos, sin, 0.0])
 
     def _evaluate(self, t: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        out = np.empty((t.size, ND))
-        if t.size == 0:
-            return out
-        steps, index = np.unique(np.diff(t), return_inverse=True)
-        phi, cov = _van_loan(self._a, self._q, steps)
-        xi = rng.standard_normal((t.size, self._a.shape[0]))
-        x0 = self._x0_factor @ xi[0]
-        _state_space(
-            phi, _covariance_factor(cov), index, x0, xi[1:], self._output, self._offset, out
-        )
-        return out
+        return self.chunks(rng)(t)
+
+    def chunks(self, rng: np.random.Generator) -> Callable[[np.ndarray], np.ndarray]:
+        last: tuple[float, np.ndarray] | None = None  # the last time and filter state
+
+        def sample(t: np.ndarray) -> np.ndarray:
+            nonlocal last
+            if t.size == 0:
+                return np.empty((0, ND))
+            xi = rng.standard_normal((t.size, self._a.shape[0]))
+            first = last is None
+            if last is None:  # the stationary start, then a step per later time
+                x0, xi = self._x0_factor @ xi[0], xi[1:]
+            else:  # from the last state: one output more, dropped
+                x0, t = last[1], np.concatenate([[last[0]], t])
+            steps, index = np.unique(np.diff(t), return_inverse=True)
+            phi, cov = _van_loan(self._a, self._q, steps)
+            out = np.empty((t.size, ND))
+            x = _state_space(
+                phi, _covariance_factor(cov), index, x0, xi, self._output, self._offset, out
+            )
+            last = (float(t[-1]), x)
+            return out if first else out[1:]
+
+        return sample
 
     def psd(self, frequency: object) -> np.ndarray:
         """One-sided Dryden spectra of ``u_g, v_g, w_g`` per hertz.
@@ -615,6 +656,23 @@ class Sum(Disturbance):
         for part in self.components:
             out += part._evaluate(t, rng)
         return out
+
+    def chunks(self, rng: np.random.Generator) -> Callable[[np.ndarray], np.ndarray] | None:
+        """Stretch by stretch when at most one component draws from ``rng`` (the
+        components draw in order over the whole grid, so two random ones cannot)."""
+        if sum(not part._elementwise for part in self.components) > 1:
+            return None
+        parts = [part.chunks(rng) for part in self.components]
+        if any(p is None for p in parts):
+            return None
+
+        def sample(t: np.ndarray) -> np.ndarray:
+            out = np.zeros((t.size, ND))
+            for part in parts:
+                out += part(t)
+            return out
+
+        return sample
 
     def describe(self) -> str:
         return "sum: " + " + ".join(f"({p.describe()})" for p in self.components)

@@ -20,11 +20,12 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from quadmpc.model import DISTURBANCE_NAMES, STATE_NAMES, Quadrotor
+from quadmpc.model import DISTURBANCE_NAMES, STATE_NAMES, QuadParams, Quadrotor
 
 if TYPE_CHECKING:
     from quadmpc.simulation.result import SimResult
@@ -32,70 +33,203 @@ if TYPE_CHECKING:
 _AXES = ("x", "y", "z")
 
 
+class _StepTracker:
+    """Overshoot and 2 % settling time of the last step of one axis, fed in time order.
+
+    Fed the whole run at once or chunk by chunk, it gives the same figures: the last step is
+    the last change of the reference by more than 1e-12; its amplitude is measured from the
+    reference before the change to the reference after it (constant from then on); the
+    settling time runs from the step to the sample after the last one outside the band
+    (``inf`` if the run ends outside it).
+    """
+
+    def __init__(self) -> None:
+        self._prev: float | None = None  # the reference at the last sample seen
+        self._amp = 0.0  # amplitude of the last step; 0: no step yet
+        self._final = self._t_step = 0.0
+        self._peak = -math.inf  # largest error past the final value, signed by the step
+        self._outside = False  # any sample outside the band since the step
+        self._pending = False  # the last sample seen was outside the band
+        self._t_settled = 0.0  # time of the sample after the last one outside the band
+
+    def add(self, t: np.ndarray, y: np.ndarray, r: np.ndarray) -> None:
+        """Samples ``t``, ``y`` (the axis), ``r`` (its reference), continuing the last ones."""
+        if t.size == 0:
+            return
+        before = r if self._prev is None else np.concatenate([[self._prev], r])
+        changes = np.flatnonzero(np.abs(np.diff(before)) > 1e-12)
+        if changes.size:
+            k = changes[-1] + (0 if self._prev is not None else 1)
+            self._amp = float(r[k] - before[changes[-1]])
+            self._final, self._t_step = float(r[k]), float(t[k])
+            self._peak, self._outside, self._pending = -math.inf, False, False
+            t, y = t[k:], y[k:]
+        self._prev = float(r[-1])
+        if self._amp == 0.0:
+            return
+        self._peak = max(self._peak, float(np.max((y - self._final) * np.sign(self._amp))))
+        outside = np.flatnonzero(np.abs(y - self._final) > 0.02 * abs(self._amp))
+        if outside.size:
+            self._outside = True
+            self._pending = outside[-1] == y.size - 1
+            if not self._pending:
+                self._t_settled = float(t[outside[-1] + 1])
+        elif self._pending:
+            self._pending, self._t_settled = False, float(t[0])
+
+    def result(self) -> dict[str, float] | None:
+        """``{"overshoot_pct", "settling_time"}``, or ``None`` when the reference never
+        changed."""
+        if self._amp == 0.0:
+            return None
+        overshoot = max(0.0, self._peak / abs(self._amp) * 100.0)
+        if not self._outside:
+            settling = 0.0
+        elif self._pending:
+            settling = math.inf
+        else:
+            settling = self._t_settled - self._t_step
+        return {"overshoot_pct": overshoot, "settling_time": settling}
+
+
 def step_response(t: np.ndarray, y: np.ndarray, r: np.ndarray) -> dict[str, float] | None:
     """Overshoot (%) and 2 % settling time of the last step of ``r`` in the signal ``y``.
 
     Returns ``None`` when ``r`` never changes.
     """
-    changes = np.flatnonzero(np.abs(np.diff(r)) > 1e-12)
-    if changes.size == 0:
-        return None
-    k = changes[-1] + 1
-    before, final = r[k - 1], r[-1]
-    amp = final - before
-    after = slice(k, None)
-    err = (y[after] - final) * np.sign(amp)
-    overshoot = max(0.0, float(np.max(err) / abs(amp) * 100.0))
-    outside = np.flatnonzero(np.abs(y[after] - final) > 0.02 * abs(amp))
-    if outside.size == 0:
-        settling = 0.0
-    elif outside[-1] == len(err) - 1:
-        settling = math.inf
-    else:
-        settling = float(t[after][outside[-1] + 1] - t[k])
-    return {"overshoot_pct": overshoot, "settling_time": settling}
+    tracker = _StepTracker()
+    tracker.add(np.asarray(t), np.asarray(y), np.asarray(r))
+    return tracker.result()
+
+
+class PlantRateMetrics:
+    """The figures of merit that need every plant step, accumulated chunk by chunk.
+
+    :func:`~quadmpc.simulate` feeds it each stretch of the plant grid as the run goes, so
+    the metrics do not depend on the rate the run is logged at; :func:`compute_metrics`
+    feeds a whole logged result at once. Sums of squares, maxima and the step trackers
+    give the same figures either way (up to the order of floating-point additions).
+
+    Parameters
+    ----------
+    params : QuadParams
+        The vehicle (rotor limits, hover speed).
+    loop_info : mapping of LoopInfo
+        The controller's loops, for the bounds on plant states.
+    step : bool
+        The reference is a step: also overshoot and settling time per axis.
+    """
+
+    #: The arguments of :meth:`add`, in order: :class:`~quadmpc.simulation.SimResult` fields.
+    FIELDS = ("x", "ref_pos", "ref_yaw", "w", "saturated", "d_true", "d_est")
+
+    def __init__(self, params: QuadParams, loop_info: Mapping[str, Any], *, step: bool) -> None:
+        self._params = params
+        self._w0 = Quadrotor(params).hover()[1]
+        self._state_bounds = [
+            (f"violation_{loop}_{name}", STATE_NAMES.index(name), lo, hi)
+            for loop, info in loop_info.items()
+            for name, (lo, hi) in info.bounds.items()
+            if name in STATE_NAMES and name not in info.inputs
+        ]
+        self._steps = [_StepTracker() for _ in _AXES] if step else []
+        self._n = 0
+        self._t_end = math.nan
+        self._sq = np.zeros(4)  # x, y, z, ψ
+        self._peak = np.zeros(4)
+        self._violation = np.zeros(len(self._state_bounds))
+        self._rotor_violation = self._effort_sq = 0.0
+        self._saturated = 0
+        self._dist_sq = np.zeros(len(DISTURBANCE_NAMES))
+        self._dist_finite = np.ones(len(DISTURBANCE_NAMES), dtype=bool)
+
+    def add(
+        self,
+        t: np.ndarray,
+        x: np.ndarray,
+        ref_pos: np.ndarray,
+        ref_yaw: np.ndarray,
+        w: np.ndarray,
+        saturated: np.ndarray,
+        d_true: np.ndarray,
+        d_est: np.ndarray,
+    ) -> None:
+        """The next plant steps (arrays as in :class:`~quadmpc.simulation.SimResult`)."""
+        if t.size == 0:
+            return
+        self._n += t.size
+        self._t_end = float(t[-1])
+        err = np.empty((t.size, 4))
+        err[:, 0:3] = x[:, 0:3] - ref_pos
+        err[:, 3] = np.angle(np.exp(1j * (x[:, 8] - ref_yaw)))
+        self._sq += np.sum(err**2, axis=0)
+        np.maximum(self._peak, np.max(np.abs(err), axis=0), out=self._peak)
+        for tracker, i in zip(self._steps, range(3), strict=False):
+            tracker.add(t, x[:, i], ref_pos[:, i])
+        for j, (_, col, lo, hi) in enumerate(self._state_bounds):
+            v = x[:, col]
+            self._violation[j] = max(self._violation[j], np.max(v - hi), np.max(lo - v))
+        p = self._params
+        self._rotor_violation = max(
+            self._rotor_violation, float(np.max(w - p.w_max)), float(np.max(p.w_min - w))
+        )
+        self._effort_sq += float(np.sum((w - self._w0) ** 2))
+        self._saturated += int(np.count_nonzero(np.any(saturated, axis=1)))
+        self._dist_finite &= np.all(np.isfinite(d_est), axis=0)
+        self._dist_sq += np.sum((d_est - d_true) ** 2, axis=0)
+
+    def metrics(self) -> dict[str, Any]:
+        """The duration, tracking, state-bound, rotor, effort and disturbance-estimate
+        figures (see the module docstring)."""
+        n = self._n
+        rms = np.sqrt(self._sq / n)
+        m: dict[str, Any] = {"duration": self._t_end}
+        for i, ax in enumerate(_AXES):
+            m[f"rmse_{ax}"] = float(rms[i])
+            m[f"max_error_{ax}"] = float(self._peak[i])
+        m["rmse_psi"] = float(rms[3])
+        m["max_error_psi"] = float(self._peak[3])
+        m["rmse_position"] = float(np.sqrt(np.sum(self._sq[0:3]) / n))
+        for tracker, ax in zip(self._steps, _AXES, strict=False):
+            sr = tracker.result()
+            if sr is not None:
+                m[f"overshoot_pct_{ax}"] = sr["overshoot_pct"]
+                m[f"settling_time_{ax}"] = sr["settling_time"]
+        for (name, *_), v in zip(self._state_bounds, self._violation, strict=True):
+            m[name] = float(max(0.0, v))
+        m["violation_rotor"] = float(max(0.0, self._rotor_violation))
+        m["effort_w_rms"] = float(np.sqrt(self._effort_sq / (4 * n)))
+        m["saturation_fraction"] = self._saturated / n
+        for i, ch in enumerate(DISTURBANCE_NAMES):
+            if self._dist_finite[i]:
+                m[f"disturbance_rmse_{ch}"] = float(np.sqrt(self._dist_sq[i] / n))
+        return m
 
 
 def compute_metrics(result: SimResult) -> dict[str, Any]:
-    """The figures of merit of ``result`` (see the module docstring)."""
+    """The figures of merit of ``result`` (see the module docstring): the plant-rate ones
+    from ``result.plant_metrics`` when the simulator accumulated them over every plant step,
+    otherwise from the logged arrays."""
     m: dict[str, Any] = {
         "scenario": result.name,
         "termination": str(result.termination.value),
         "message": result.message,
-        "duration": float(result.t[-1]),
     }
-    err = result.x[:, 0:3] - result.ref_pos
-    for i, ax in enumerate(_AXES):
-        m[f"rmse_{ax}"] = float(np.sqrt(np.mean(err[:, i] ** 2)))
-        m[f"max_error_{ax}"] = float(np.max(np.abs(err[:, i])))
-    yaw_err = np.angle(np.exp(1j * (result.x[:, 8] - result.ref_yaw)))
-    m["rmse_psi"] = float(np.sqrt(np.mean(yaw_err**2)))
-    m["max_error_psi"] = float(np.max(np.abs(yaw_err)))
-    m["rmse_position"] = float(np.sqrt(np.mean(np.sum(err**2, axis=1))))
-    if result.reference_kind == "step":
-        for i, ax in enumerate(_AXES):
-            sr = step_response(result.t, result.x[:, i], result.ref_pos[:, i])
-            if sr is not None:
-                m[f"overshoot_pct_{ax}"] = sr["overshoot_pct"]
-                m[f"settling_time_{ax}"] = sr["settling_time"]
-
+    plant = result.plant_metrics
+    if plant is None:
+        acc = PlantRateMetrics(
+            result.params, result.loop_info, step=result.reference_kind == "step"
+        )
+        acc.add(result.t, *(getattr(result, f) for f in acc.FIELDS))
+        plant = acc.metrics()
+    m.update(plant)
     for loop, info in result.loop_info.items():
-        for name, (lo, hi) in info.bounds.items():
-            if name in STATE_NAMES and name not in info.inputs:
-                v = result.x[:, STATE_NAMES.index(name)]
-                m[f"violation_{loop}_{name}"] = float(max(0.0, np.max(v - hi), np.max(lo - v)))
         commanded = result.loops[loop]["u"] if loop in result.loops else np.empty((0, 0))
         for j, name in enumerate(info.inputs):
             if name in info.bounds and commanded.size:
                 lo, hi = info.bounds[name]
                 v = commanded[:, j]
                 m[f"violation_{loop}_{name}"] = float(max(0.0, np.max(v - hi), np.max(lo - v)))
-    p = result.params
-    m["violation_rotor"] = float(max(0.0, np.max(result.w - p.w_max), np.max(p.w_min - result.w)))
-    _, w0 = Quadrotor(p).hover()
-    m["effort_w_rms"] = float(np.sqrt(np.mean((result.w - w0) ** 2)))
-    m["saturation_fraction"] = float(np.mean(np.any(result.saturated, axis=1)))
-
     for loop, log in result.loops.items():
         st = log["solve_time"] * 1e6
         m[f"solves_{loop}"] = int(st.size)
@@ -107,12 +241,14 @@ def compute_metrics(result: SimResult) -> dict[str, Any]:
             m[f"slack_max_{loop}"] = float(np.max(log["slack"]))
     m["fallbacks_total"] = int(sum(m[f"fallbacks_{loop}"] for loop in result.loops))
 
-    for i, ch in enumerate(DISTURBANCE_NAMES):
-        est = result.d_est[:, i]
-        if np.all(np.isfinite(est)):
-            m[f"disturbance_rmse_{ch}"] = float(np.sqrt(np.mean((est - result.d_true[:, i]) ** 2)))
-
-    wall = result.timing.get("wall", math.nan)
-    m["wall_time"] = float(wall)
-    m["real_time_factor"] = float(m["duration"] / wall) if wall and wall > 0 else math.nan
+    timing = result.timing
+    m["wall_time"] = float(timing.get("wall", math.nan))
+    m["real_time_factor"] = _ratio(m["duration"], m["wall_time"])
+    m["real_time_factor_steady"] = _ratio(
+        timing.get("steady_simulated", math.nan), timing.get("steady", math.nan)
+    )
     return m
+
+
+def _ratio(simulated: float, wall: float) -> float:
+    return float(simulated / wall) if wall > 0 else math.nan

@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import Any, ClassVar
 
@@ -17,6 +17,7 @@ from quadmpc.result import Termination
 _STATE_UNITS = ("m",) * 3 + ("m/s",) * 3 + ("rad",) * 3 + ("rad/s",) * 3
 _INPUT_UNITS = ("N", "N·m", "N·m", "N·m")
 _DIST_UNITS = ("m/s²",) * 3 + ("rad/s²",) * 3
+_SERIES = ("t", "x", "U", "w", "saturated", "d_true", "d_est", "ref_pos", "ref_yaw")
 _LOOP_SCALARS = ("t", "status", "fallback", "solve_time", "iterations", "slack")
 
 
@@ -84,6 +85,7 @@ class SimResult:
     termination: Termination = Termination.COMPLETED
     message: str = ""
     timing: dict[str, float] = field(default_factory=dict)
+    plant_metrics: dict[str, Any] | None = field(default=None, repr=False)
 
     @cached_property
     def metrics(self) -> dict[str, Any]:
@@ -152,6 +154,24 @@ class SimResult:
             "loops": {name: info.to_dict() for name, info in self.loop_info.items()},
             "meta": dict(self.meta),
         }
+
+    def thinned(self, max_rows: int) -> SimResult:
+        """This run with every ``k``-th logged row and every ``k``-th row of each loop's log,
+        ``k`` the smallest stride leaving at most ``max_rows`` rows of each: views, not
+        copies, for drawing (the metrics stay those of the whole run)."""
+
+        def stride(n: int) -> int:
+            return max(1, -(-n // max_rows))
+
+        every = stride(len(self.t))
+        thin = {name: getattr(self, name)[::every] for name in _SERIES}
+        loops = {
+            loop: {key: value[:: stride(len(log["t"]))] for key, value in log.items()}
+            for loop, log in self.loops.items()
+        }
+        out = replace(self, **thin, loops=loops)
+        out.__dict__["metrics"] = self.metrics
+        return out
 
     def figures(self) -> dict[str, Any]:
         """Thesis-style figures by file stem (:mod:`quadmpc.simulation.figures`)."""

@@ -190,11 +190,18 @@ class SensorSampler:
                 )
             )
 
-    def measure(self, k: int, x_log: np.ndarray) -> np.ndarray:
-        """The measured 12-state at plant step ``k`` (``x_log[i]`` is the true state at step i)."""
+    @property
+    def history(self) -> int:
+        """How many plant steps before ``k`` :meth:`measure` may read (sampling period less
+        one, plus the latency, of the slowest sensor)."""
+        return max(part.period - 1 + part.delay for part in self._parts)
+
+    def measure(self, k: int, x_log: np.ndarray, offset: int = 0) -> np.ndarray:
+        """The measured 12-state at plant step ``k``; ``x_log[i - offset]`` is the true
+        state at step ``i``, for the :attr:`history` steps before ``k`` and ``k`` itself."""
         out = np.empty(12)
         for part in self._parts:
-            out[part.cols] = part.value(k, x_log)
+            out[part.cols] = part.value(k, x_log, offset)
         return out
 
 
@@ -230,7 +237,7 @@ class _Channel:
             self._chunk = self._draw()
         return self._chunk[j - self._chunk_start]
 
-    def value(self, k: int, x_log: np.ndarray) -> np.ndarray:
+    def value(self, k: int, x_log: np.ndarray, offset: int) -> np.ndarray:
         j = k // self.period
         source = max(0, j * self.period - self.delay)
-        return x_log[source, self.cols] + self._noise(j) + self._bias
+        return x_log[source - offset, self.cols] + self._noise(j) + self._bias

@@ -24,12 +24,14 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from quadmpc._threads import one_blas_thread
 from quadmpc._validate import as_array, integer_multiple, positive
 from quadmpc.control import Controller
 from quadmpc.errors import ParameterError
 from quadmpc.model import QuadParams, Quadrotor
 from quadmpc.references import ReferenceLike
 from quadmpc.result import Termination
+from quadmpc.simulation.metrics import PlantRateMetrics
 from quadmpc.simulation.plant import Plant
 from quadmpc.simulation.result import SimResult
 from quadmpc.simulation.sensors import SensorSuite
@@ -105,6 +107,82 @@ def _steps(period: float, dt: float, name: str) -> int:
         raise ParameterError(f"{exc} (plant step dt = {dt:g} s)") from None
 
 
+class _Log:
+    """The logged rows of a run: every ``every``-th plant step and the last one, as ``dtype``.
+
+    Rows arrive in time order, a stretch of the plant grid at a time (:meth:`add`); the
+    arrays are sized for the whole run at the log rate up front.
+    """
+
+    _FIELDS = (("x", 12), ("U", 4), ("w", 4), ("d_true", 6), ("d_est", 6), ("ref_pos", 3))
+
+    def __init__(self, n_steps: int, every: int, dtype: np.dtype) -> None:
+        rows = n_steps // every + 2
+        self.every = every
+        self.k = np.empty(rows, dtype=np.int64)
+        self.arrays = {name: np.empty((rows, cols), dtype) for name, cols in self._FIELDS}
+        self.arrays["ref_yaw"] = np.empty(rows, dtype)
+        self.arrays["saturated"] = np.empty((rows, 4), dtype=bool)
+        self.size = 0
+
+    def add(self, k0: int, rows: Mapping[str, np.ndarray], *, last: bool) -> None:
+        """Plant steps ``k0, k0 + 1, …`` (``rows`` by field); keep those on the log grid,
+        and the last one if ``last``."""
+        n = len(rows["x"])
+        pick = np.arange(-k0 % self.every, n, self.every)
+        if last and (pick.size == 0 or pick[-1] != n - 1):
+            pick = np.append(pick, n - 1)
+        end = self.size + pick.size
+        self.k[self.size : end] = k0 + pick
+        for name, arr in self.arrays.items():
+            arr[self.size : end] = rows[name][pick]
+        self.size = end
+
+    def result(self, dt: float) -> dict[str, np.ndarray]:
+        """The logged arrays, trimmed, with their times ``t``."""
+        out = {name: arr[: self.size] for name, arr in self.arrays.items()}
+        out["t"] = self.k[: self.size] * dt
+        return out
+
+
+class _Feed:
+    """The disturbances on the plant grid, a stretch at a time, in order: each one's
+    :meth:`~quadmpc.simulation.disturbances.Disturbance.chunks` where it has them, else
+    sampled on the whole grid up front (any ``DisturbanceLike``)."""
+
+    def __init__(
+        self,
+        disturbances: Sequence[DisturbanceLike],
+        seeds: Sequence[np.random.SeedSequence],
+        n: int,
+        dt: float,
+    ) -> None:
+        self._n, self._dt = n, dt
+        self._sources: list[Callable[[np.ndarray], np.ndarray] | np.ndarray] = []
+        for dist, child in zip(disturbances, seeds, strict=False):
+            rng = np.random.default_rng(child)
+            chunks = getattr(dist, "chunks", None)
+            stream = chunks(rng) if chunks is not None else None
+            self._sources.append(dist.sample(np.arange(n) * dt, rng) if stream is None else stream)
+        self.next = 0  # the first plant step not sampled yet
+
+    def fill(self, out: np.ndarray, k0: int) -> None:
+        """Write the disturbance at plant steps ``k0 = next, next + 1, …`` into ``out``
+        (as many rows as fit before the end of the grid)."""
+        k1 = min(self._n, k0 + len(out))
+        t = np.arange(k0, k1) * self._dt
+        rows = out[: k1 - k0]
+        rows[:] = 0.0
+        for source in self._sources:
+            rows += source[k0:k1] if isinstance(source, np.ndarray) else source(t)
+        self.next = k1
+
+
+#: Plant steps simulated between two flushes of the full-rate buffers into the log and the
+#: metrics (about 10 s at 1 kHz): the buffers' memory does not grow with the flight.
+CHUNK_STEPS = 10_000
+
+
 def simulate(
     plant: Plant | QuadParams | Quadrotor,
     controller: Controller,
@@ -120,8 +198,14 @@ def simulate(
     name: str = "run",
     meta: Mapping[str, Any] | None = None,
     progress: Callable[[float], None] | None = None,
+    log_period: float | None = None,
+    log_dtype: Any = np.float64,
 ) -> SimResult:
     """Fly ``controller`` on ``plant`` along ``reference`` in closed loop; return the log.
+
+    The run uses one BLAS thread (:func:`quadmpc._threads.one_blas_thread`); the plant is
+    simulated at ``dt`` in buffers of :data:`CHUNK_STEPS` steps, each folded into the
+    metrics (every plant step counts, whatever the log rate) and decimated into the log.
 
     Parameters
     ----------
@@ -152,6 +236,11 @@ def simulate(
         Plain data carried to the result (e.g. ``{"figure": "4.13"}``).
     progress
         Called with the completed fraction (0–1) about a hundred times during the run.
+    log_period
+        Time between logged plant steps (s), a multiple of ``dt``; default the controller's
+        base period, ``dt`` logs every plant step. The last step is always logged.
+    log_dtype
+        Floating type of the logged signals (``numpy.float32`` halves the log).
 
     Returns
     -------
@@ -162,55 +251,133 @@ def simulate(
     ParameterError
         A period that is not a multiple of ``dt``, or a wrong ``x0``.
     """
+    with one_blas_thread():
+        return _simulate(
+            plant if isinstance(plant, Plant) else Plant(plant),
+            controller,
+            reference,
+            duration=duration,
+            dt=positive(dt, "dt"),
+            disturbances=disturbances,
+            sensors=sensors,
+            x0=x0,
+            seed=seed,
+            envelope=envelope or Envelope(),
+            name=name,
+            meta=meta,
+            progress=progress,
+            log_period=controller.base_period if log_period is None else log_period,
+            log_dtype=np.dtype(log_dtype),
+        )
+
+
+def _simulate(
+    plant: Plant,
+    controller: Controller,
+    reference: ReferenceLike,
+    *,
+    duration: float,
+    dt: float,
+    disturbances: Sequence[DisturbanceLike],
+    sensors: SensorSuite | None,
+    x0: object | None,
+    seed: int | None,
+    envelope: Envelope,
+    name: str,
+    meta: Mapping[str, Any] | None,
+    progress: Callable[[float], None] | None,
+    log_period: float,
+    log_dtype: np.dtype,
+) -> SimResult:
     wall0 = time.perf_counter()
-    plant = plant if isinstance(plant, Plant) else Plant(plant)
-    dt = positive(dt, "dt")
     per_tick = _steps(controller.base_period, dt, "controller base period")
     for p in getattr(controller, "periods", ()):
         _steps(p, dt, "controller period")
     n_steps = _steps(duration, dt, "duration")
-    envelope = envelope or Envelope()
-    n = n_steps + 1
-    t = np.arange(n) * dt
+    if log_dtype.kind != "f":
+        raise ParameterError(f"log_dtype: expected a floating type, got {log_dtype}")
+    log = _Log(n_steps, _steps(log_period, dt, "log period"), log_dtype)
     # The reference at the controller calls, for the envelope's tracking-error check.
-    ref_calls = reference.sample(t[0:n_steps:per_tick]).pos
+    ref_calls = reference.sample(np.arange(0, n_steps, per_tick) * dt).pos
     jump = float(np.max(np.linalg.norm(np.diff(ref_calls, axis=0), axis=1), initial=0.0))
     error_limit = envelope.error_limit(plant.params) + jump
-    d_true = np.zeros((n, 6))
     seeds = np.random.SeedSequence(seed).spawn(len(disturbances) + 1)
-    for dist, child in zip(disturbances, seeds, strict=False):
-        d_true += dist.sample(t, np.random.default_rng(child))
+    feed = _Feed(disturbances, seeds, n_steps + 1, dt)
     sampler = (
         None
         if sensors is None or sensors.ideal
         else sensors.sampler(dt, np.random.default_rng(seeds[len(disturbances)]))
     )
+    stats = PlantRateMetrics(
+        plant.params, controller.loop_info(), step=getattr(reference, "kind", "") == "step"
+    )
 
-    x = np.empty((n, 12))
+    # Full-rate buffers over a window of the plant grid: row i is plant step base + i. The
+    # window keeps `history` steps before the current tick for the sensors' latency.
+    history = 1 if sampler is None else max(1, sampler.history)
+    rows = history + max(1, CHUNK_STEPS // per_tick) * per_tick + 1
+    x = np.empty((rows, 12))
     if x0 is None:
         x[0] = 0.0
         x[0, 0:3] = reference.initial_position
         x[0, 8] = reference.initial_yaw
     else:
         x[0] = as_array(x0, "x0", (12,))
-    U = np.zeros((n, 4))
-    w = np.zeros((n, 4))
-    rotors = np.empty((n, 4))  # what each rotor delivers (its state), before any fault
+    U = np.zeros((rows, 4))
+    w = np.zeros((rows, 4))
+    rotors = np.empty((rows, 4))  # what each rotor delivers (its state), before any fault
     rotors[0] = plant.start(dt)
-    sat = np.zeros((n, 4), dtype=bool)
-    d_est = np.empty((n, 6))
+    sat = np.zeros((rows, 4), dtype=bool)
+    d_est = np.empty((rows, 6))
+    d_true = np.empty((rows, 6))
+    feed.fill(d_true, 0)
+    window = (x, U, w, rotors, sat, d_est)
+    base = flushed = 0  # first plant step in the window; first step not yet flushed
+
+    def flush(stop: int, *, last: bool = False) -> None:
+        """Fold plant steps [flushed, stop) into the metrics and the log."""
+        nonlocal flushed
+        if stop <= flushed:
+            return
+        part = slice(flushed - base, stop - base)
+        t = np.arange(flushed, stop) * dt
+        s = reference.sample(t)
+        full = {
+            "x": x[part],
+            "U": U[part],
+            "w": w[part],
+            "saturated": sat[part],
+            "d_true": d_true[part],
+            "d_est": d_est[part],
+            "ref_pos": s.pos,
+            "ref_yaw": s.yaw,
+        }
+        stats.add(t, *(full[f] for f in PlantRateMetrics.FIELDS))
+        log.add(flushed, full, last=last)
+        flushed = stop
+
     controller.reset(x[0].copy(), 0.0)
     setup = time.perf_counter() - wall0
 
     termination, message = Termination.COMPLETED, ""
-    t_plant = t_ctrl = 0.0
+    t_plant = t_ctrl = first = 0.0
+    steady0 = math.nan  # when the ticks after the first began
     report_every = max(1, n_steps // per_tick // 100)
-    last = filled = 0  # index of the last valid state; rows with a command logged
+    last = filled = 0  # plant step of the last valid state; steps with a command logged
     try:
         for j, k in enumerate(range(0, n_steps, per_tick)):
+            if k - base + per_tick >= rows:  # the window is full: flush it, keep the history
+                flush(k)
+                keep = min(history, k - base)
+                for arr in window:
+                    arr[0 : keep + 1] = arr[k - base - keep : k - base + 1]
+                d_true[0 : feed.next - k + keep] = d_true[k - base - keep : feed.next - base]
+                base = k - keep
+                feed.fill(d_true[feed.next - base :], feed.next)
+            i = k - base
             c0 = time.perf_counter()
             try:
-                measured = x[k] if sampler is None else sampler.measure(k, x)
+                measured = x[i] if sampler is None else sampler.measure(k, x, base)
                 cmd = controller.update(k * dt, measured, reference)
             except Exception as exc:  # any controller failure ends the run cleanly
                 termination = Termination.CONTROLLER_ERROR
@@ -218,31 +385,34 @@ def simulate(
                 break
             c1 = time.perf_counter()
             steps = min(per_tick, n_steps - k)
-            filled = k + steps  # rows [k, filled) carry this command
-            w[k:filled] = cmd.w
-            sat[k:filled] = cmd.saturated
-            d_est[k:filled] = controller.disturbance_estimate
+            filled = k + steps  # steps [k, filled) carry this command
+            w[i : i + steps] = cmd.w
+            sat[i : i + steps] = cmd.saturated
+            d_est[i : i + steps] = controller.disturbance_estimate
             p0 = time.perf_counter()
             done = plant.advance(
                 k * dt,
-                x[k],
-                rotors[k],
+                x[i],
+                rotors[i],
                 cmd.w,
-                d_true[k:filled],
+                d_true[i : i + steps],
                 dt,
-                x[k + 1 : filled + 1],
-                rotors[k + 1 : filled + 1],
-                U[k:filled],
+                x[i + 1 : i + steps + 1],
+                rotors[i + 1 : i + steps + 1],
+                U[i : i + steps],
             )
             p1 = time.perf_counter()
-            t_ctrl += c1 - c0
-            t_plant += p1 - p0
+            if j == 0:  # the first call loads or compiles the controller's and plant's code
+                first, steady0 = p1 - c0, p1
+            else:
+                t_ctrl += c1 - c0
+                t_plant += p1 - p0
             last = k + done
             if done < steps:
                 termination = Termination.NON_FINITE
                 message = f"non-finite plant state at t = {(last + 1) * dt:.3f} s"
                 break
-            reason = envelope.check(x[last], last * dt, ref_calls[j], error_limit)
+            reason = envelope.check(x[last - base], last * dt, ref_calls[j], error_limit)
             if reason is not None:
                 termination, message = Termination.DIVERGED, reason
                 break
@@ -251,29 +421,23 @@ def simulate(
     except KeyboardInterrupt:  # Ctrl-C: stop cleanly and return what was simulated
         termination = Termination.INTERRUPTED
         message = f"interrupted at t = {last * dt:.3f} s"
+    steady = time.perf_counter() - steady0
     # The last state (no command acted on it, or the step that failed from it) repeats the
     # row before it; with no command at all the inputs stay zero.
+    end = last - base
     if last > 0:
         for arr in (U, w, sat, d_est):
-            arr[last] = arr[last - 1]
+            arr[end] = arr[end - 1]
     elif filled == 0:
         d_est[0] = np.nan
-    keep = slice(0, last + 1)
-    s = reference.sample(t[keep])
+    flush(last)
+    flush(last + 1, last=True)
     if progress is not None:
         progress(1.0)
     wall = time.perf_counter() - wall0
+    logged = log.result(dt)
     return SimResult(
         name=name,
-        t=t[keep],
-        x=x[keep],
-        U=U[keep],
-        w=w[keep],
-        saturated=sat[keep],
-        d_true=d_true[keep],
-        d_est=d_est[keep],
-        ref_pos=s.pos,
-        ref_yaw=s.yaw,
         loops=controller.logs(),
         loop_info=controller.loop_info(),
         params=plant.params,
@@ -283,9 +447,14 @@ def simulate(
         message=message or "completed",
         timing={
             "wall": wall,
+            "setup": setup,
+            "first_tick": first,
             "plant": t_plant,
             "controller": t_ctrl,
-            "setup": setup,
-            "logging": max(0.0, wall - setup - t_plant - t_ctrl),
+            "logging": max(0.0, wall - setup - first - t_plant - t_ctrl),
+            "steady": steady if steady > 0 else math.nan,
+            "steady_simulated": max(0.0, (last - per_tick) * dt),
         },
+        plant_metrics=stats.metrics(),
+        **logged,
     )
