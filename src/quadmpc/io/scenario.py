@@ -76,8 +76,9 @@ from quadmpc.simulation.disturbances import Disturbance
 
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]*$"
 MAX_PLANT_STEPS = 1e7
-"""Most plant steps of a flight: 2.8 h at 1 ms. A run peaks at about 650 bytes a step (the
-log, ~270 bytes, and its copies into metrics and files): about 6.5 GB at the limit."""
+"""Most plant steps of a flight: 2.8 h at 1 ms. Logged at the controller's 10 ms base rate a
+run takes about 85 bytes a plant step beyond ~300 MB (the log at ~300 bytes a row, its
+copies into files); logged at the plant rate about 650 bytes a step."""
 MAX_LADRC_STEPS = 200_000
 """Most samples of one LADRC run (20 times the thesis' longest; about a minute)."""
 MAX_LADRC_MAGNITUDE = 1e6
@@ -607,7 +608,7 @@ class QuadrotorScenario(_Model):
         if steps > MAX_PLANT_STEPS:
             raise ValueError(
                 f"duration: {self.duration:g} s at plant.dt = {self.plant.dt:g} s is {steps:.3g} "
-                f"plant steps; at most {MAX_PLANT_STEPS:.0e} (a run needs ~650 bytes a step)"
+                f"plant steps; at most {MAX_PLANT_STEPS:.0e}"
             )
         period = self.log.period(self.plant.dt)
         if period is not None:
