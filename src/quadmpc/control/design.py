@@ -51,6 +51,7 @@ from typing import Literal
 import numpy as np
 import scipy.linalg
 
+from quadmpc._threads import one_blas_thread
 from quadmpc.control.loops import LOOP_OUTPUTS, LOOP_SUBSYSTEM, with_actuator_lag
 from quadmpc.control.settings import (
     CHANNELS,
@@ -348,6 +349,19 @@ def design_controller(
     -------
     Design
     """
+    with one_blas_thread():  # small matrices only: a second BLAS thread would only spin
+        return _design(vehicle, noise, Ts_outer, Ts_inner, Ts_observer, estimator, rules)
+
+
+def _design(
+    vehicle: QuadParams,
+    noise: SensorNoise | None,
+    Ts_outer: float,
+    Ts_inner: float,
+    Ts_observer: float | None,
+    estimator: str,
+    rules: DesignRules | None,
+) -> Design:
     rules = rules or DesignRules()
     noise = noise or SensorNoise()
     quad = Quadrotor(vehicle)
