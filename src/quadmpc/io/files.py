@@ -140,7 +140,7 @@ def write_table(folder: Path, name: str, frame: pd.DataFrame) -> Path:
         if name.endswith(".csv"):
             frame.to_csv(tmp, index=False)
         else:
-            frame.to_parquet(tmp, index=False, engine="pyarrow")
+            frame.to_parquet(tmp, index=False, engine="pyarrow", compression="zstd")
     return final
 
 
