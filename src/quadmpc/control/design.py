@@ -314,41 +314,27 @@ def _observer_bandwidth(
     return value, bandwidth(value)
 
 
-def design_controller(
+def loop_bandwidths(
     vehicle: QuadParams,
     *,
     noise: SensorNoise | None = None,
     Ts_outer: float = 0.05,
     Ts_inner: float = 0.01,
-    Ts_observer: float | None = None,
-    estimator: Literal["kalman", "eso", "none"] = "kalman",
     rules: DesignRules | None = None,
-) -> Design:
-    """Design the SISO scheme (thesis 3.3.2) for ``vehicle`` by the module's rules.
-
-    Parameters
-    ----------
-    vehicle
-        The vehicle, its motor time constant included.
-    noise
-        The sensors' noise per sample (at the observer's rate); ``None`` for ideal sensors
-        (the observers then use a nominal millimetre-level noise for their gains).
-    Ts_outer, Ts_inner
-        Sample times of the x, y loops and of the θ, φ, ψ, z loops (s).
-    Ts_observer
-        Sample time of the estimator (s); default ``Ts_inner``.
-    estimator
-        ``kalman`` (position and velocity fused), ``eso`` (velocity-fed ESOs) or ``none``.
-    rules
-        The design constants.
+) -> tuple[dict[str, float], dict[str, float], list[str]]:
+    """Rules 1–4 of the module docstring: the closed-loop bandwidth of each loop.
 
     Returns
     -------
-    Design
+    bandwidth : dict of str to float
+        Target bandwidth (rad/s) of the loops ``x, y, theta, phi, psi, z``.
+    authority : dict of str to float
+        :func:`hover_authority` of the vehicle.
+    notes : list of str
+        Which rule set each number.
     """
     rules = rules or DesignRules()
     noise = noise or SensorNoise()
-    quad = Quadrotor(vehicle)
     auth = hover_authority(vehicle, rules.thrust_margin, rules.max_tilt)
     tau = vehicle.motor_time_constant
     notes: list[str] = []
@@ -387,6 +373,51 @@ def design_controller(
         f"motor {motor:.3g} rad/s; attitude {w_att:.3g}, yaw {w_yaw:.3g}, altitude "
         f"{w_z:.3g}, position {w_xy:.3g} rad/s; max tilt {math.degrees(tilt):.3g}°"
     )
+    return bandwidth, auth, notes
+
+
+def design_controller(
+    vehicle: QuadParams,
+    *,
+    noise: SensorNoise | None = None,
+    Ts_outer: float = 0.05,
+    Ts_inner: float = 0.01,
+    Ts_observer: float | None = None,
+    estimator: Literal["kalman", "eso", "none"] = "kalman",
+    rules: DesignRules | None = None,
+) -> Design:
+    """Design the SISO scheme (thesis 3.3.2) for ``vehicle`` by the module's rules.
+
+    Parameters
+    ----------
+    vehicle
+        The vehicle, its motor time constant included.
+    noise
+        The sensors' noise per sample (at the observer's rate); ``None`` for ideal sensors
+        (the observers then use a nominal millimetre-level noise for their gains).
+    Ts_outer, Ts_inner
+        Sample times of the x, y loops and of the θ, φ, ψ, z loops (s).
+    Ts_observer
+        Sample time of the estimator (s); default ``Ts_inner``.
+    estimator
+        ``kalman`` (position and velocity fused), ``eso`` (velocity-fed ESOs) or ``none``.
+    rules
+        The design constants.
+
+    Returns
+    -------
+    Design
+    """
+    rules = rules or DesignRules()
+    noise = noise or SensorNoise()
+    quad = Quadrotor(vehicle)
+    bandwidth, auth, notes = loop_bandwidths(
+        vehicle, noise=noise, Ts_outer=Ts_outer, Ts_inner=Ts_inner, rules=rules
+    )
+    tau = vehicle.motor_time_constant
+    tilt = auth["max_tilt"]
+    a_z = min(auth["accel_up"], auth["accel_down"])
+    w_att, w_yaw = bandwidth["theta"], bandwidth["psi"]
     rate_bound = max(2.0 * w_att * tilt, math.radians(30.0))
     yaw_rate = max(2.0 * w_yaw * rules.yaw_step, math.radians(30.0))
     bounds = {

@@ -54,6 +54,12 @@ from quadmpc.control import (
     settings_to_dict,
     thesis_loops,
 )
+from quadmpc.control.baselines import (
+    BASELINE_KINDS,
+    BaselineController,
+    BaselineSettings,
+    build_baseline,
+)
 from quadmpc.control.design import Design, DesignRules, SensorNoise, design_controller
 from quadmpc.control.loops import check_loop
 from quadmpc.errors import ConfigError, ParameterError
@@ -392,36 +398,58 @@ class DesignConfig(_Model):
 
     def design(self, vehicle: QuadParams, sensors: SensorSuite) -> Design:
         """The design for ``vehicle`` measured by ``sensors``."""
-        groups = {
-            "position": "position",
-            "velocity": "velocity",
-            "angle": "attitude",
-            "rate": "rate",
-        }
-        parts = {name: getattr(sensors, group) for name, group in groups.items()}
-        noise = SensorNoise(
-            **{name: float(np.max(s.noise)) for name, s in parts.items()},
-            rates={name: s.rate for name, s in parts.items() if s.rate is not None},
-            delays={name: s.delay for name, s in parts.items()},
-        )
-        changes = {k: v for k, v in self.rules.model_dump().items() if v is not None}
         return design_controller(
             vehicle,
-            noise=noise,
+            noise=sensor_noise(sensors),
             Ts_outer=self.Ts_outer,
             Ts_inner=self.Ts_inner,
             Ts_observer=self.Ts_observer,
             estimator=self.estimator,
-            rules=DesignRules(**changes),
+            rules=self.design_rules(),
         )
+
+    def design_rules(self) -> DesignRules:
+        """The design constants with this file's changes."""
+        changes = {k: v for k, v in self.rules.model_dump().items() if v is not None}
+        return DesignRules(**changes)
+
+
+def sensor_noise(sensors: SensorSuite) -> SensorNoise:
+    """What the design rules need of the sensors: noise per sample, rates, delays."""
+    groups = {"position": "position", "velocity": "velocity", "angle": "attitude", "rate": "rate"}
+    parts = {name: getattr(sensors, group) for name, group in groups.items()}
+    return SensorNoise(
+        **{name: float(np.max(s.noise)) for name, s in parts.items()},
+        rates={name: s.rate for name, s in parts.items() if s.rate is not None},
+        delays={name: s.delay for name, s in parts.items()},
+    )
+
+
+class BaselineConfig(_Model):
+    """Options of a baseline controller (:class:`~quadmpc.control.baselines.BaselineSettings`;
+    its estimator is ``controller.estimator``, its design rules ``controller.design.rules``)."""
+
+    Ts: PosFloat = 0.01
+    """Sample time of the law (s)."""
+    max_tilt: Annotated[Quantity, Field(gt=0)] | None = None
+    """Tilt bound told to the controller (rad or "… deg"); default the design rules'."""
+    integral_ratio: Annotated[float, Field(gt=0, le=0.25, allow_inf_nan=False)] = 0.1
+    """Integrator poles at this fraction of their loop's bandwidth (PID, LQR, central MPC)."""
+    horizon: Annotated[int, Field(ge=1, le=200)] | None = None
+    """Horizon of the central MPC (steps); default from the design rules."""
 
 
 class ControllerConfig(_Model):
     """The control architecture, its MPC loops and its estimator
     (:class:`~quadmpc.control.ControllerSettings`); loops are merged over the thesis'."""
 
-    architecture: Literal["siso", "cascade"] = "siso"
-    """``siso``: scheme 2 (3.3.2), six SISO loops; ``cascade``: scheme 1 (3.3.1)."""
+    architecture: Literal["siso", "cascade", "pid", "se3", "lqr", "mpc-central", "ladrc"] = "siso"
+    """``siso``: scheme 2 (3.3.2), six SISO loops; ``cascade``: scheme 1 (3.3.1); or a
+    baseline without MPC loops (:mod:`quadmpc.control.baselines`): ``pid`` (cascaded PID),
+    ``se3`` (geometric), ``lqr`` (12-state LQR with integral action), ``mpc-central``
+    (one linear MPC on the 12-state model), ``ladrc`` (LADRC on every channel)."""
+    baseline: BaselineConfig = Field(default_factory=BaselineConfig)
+    """Options of a baseline ``architecture``."""
     loops: dict[str, LoopConfig]
     estimator: EstimatorConfig = Field(default_factory=EstimatorConfig)
     yaw_compensation: bool = True
@@ -450,6 +478,10 @@ class ControllerConfig(_Model):
             return data
         data = dict(data)
         arch = data.get("architecture", "siso")
+        if arch in BASELINE_KINDS:
+            if data.get("loops"):
+                raise ValueError(f"loops: the {arch} baseline has no MPC loops")
+            return {**data, "loops": {}}
         if data.get("design") is not None:
             return data  # designed by the scenario (QuadrotorScenario._apply_design)
         if not isinstance(arch, str) or arch not in ("siso", "cascade"):
@@ -457,6 +489,26 @@ class ControllerConfig(_Model):
         base = {name: settings_to_dict(loop) for name, loop in thesis_loops(arch).items()}
         data["loops"] = _merge_loops(base, data.get("loops"), arch)
         return data
+
+    @property
+    def is_baseline(self) -> bool:
+        """Whether the architecture is a baseline (no MPC loops)."""
+        return self.architecture in BASELINE_KINDS
+
+    def baseline_settings(self) -> BaselineSettings:
+        """The :class:`~quadmpc.control.baselines.BaselineSettings` of a baseline."""
+        rules = DesignRules() if self.design is None else self.design.design_rules()
+        return BaselineSettings(
+            kind=self.architecture,  # type: ignore[arg-type]
+            Ts=self.baseline.Ts,
+            max_tilt=self.baseline.max_tilt,
+            integral_ratio=self.baseline.integral_ratio,
+            horizon=self.baseline.horizon,
+            estimator=self.estimator.settings(),
+            rules=rules,
+            mixer=self.mixer,
+            log_limit=self.log_limit,
+        )
 
     def settings(self) -> ControllerSettings:
         """The :class:`~quadmpc.control.ControllerSettings` of this controller."""
@@ -570,8 +622,9 @@ class QuadrotorScenario(_Model):
         except (ValidationError, ParameterError):
             return data  # the fields' own validation reports it
         designed = settings_to_dict(design.settings)
-        ctrl["architecture"] = designed["architecture"]
-        ctrl["loops"] = _merge_loops(designed["loops"], ctrl.get("loops"), "siso")
+        if ctrl.get("architecture") not in BASELINE_KINDS:  # a baseline keeps the estimator
+            ctrl["architecture"] = designed["architecture"]
+            ctrl["loops"] = _merge_loops(designed["loops"], ctrl.get("loops"), "siso")
         estimator = designed["estimator"]
         for key, value in dict(ctrl.get("estimator") or {}).items():
             if isinstance(value, Mapping) and isinstance(estimator.get(key), Mapping):
@@ -592,6 +645,12 @@ class QuadrotorScenario(_Model):
         _can_hover(self.plant_params(), self.plant.mismatch, "plant.mismatch", "the plant")
         self.make_reference()
         self.make_disturbances()
+        if self.controller.is_baseline:
+            try:
+                self.make_controller()
+            except ParameterError as exc:
+                raise ValueError(f"controller.{exc}") from None
+            return self
         quad = Quadrotor(self.vehicle.params())
         for name, loop in self.controller.settings().loops.items():
             try:
@@ -629,8 +688,15 @@ class QuadrotorScenario(_Model):
         """The simulated vehicle with its faults."""
         return Plant(self.plant_params(), [f.fault() for f in self.faults])
 
-    def make_controller(self) -> QuadController:
-        """The controller, designed for the nominal vehicle."""
+    def make_controller(self) -> QuadController | BaselineController:
+        """The controller, designed for the nominal vehicle (a baseline's gains capped by
+        the sensors' latency as the MPC design's are)."""
+        if self.controller.is_baseline:
+            return build_baseline(
+                self.vehicle.params(),
+                self.controller.baseline_settings(),
+                sensor_noise(self.sensors.suite()),
+            )
         return build_controller(self.vehicle.params(), self.controller.settings())
 
     def make_reference(self) -> ReferenceLike:
