@@ -48,6 +48,7 @@ from rich.progress import (
 from rich.table import Table
 
 from quadmpc import _interrupt
+from quadmpc.control.baselines.settings import BASELINE_KINDS
 from quadmpc.errors import ConfigError, QuadmpcError
 from quadmpc.io.campaign import (
     EXECUTORS,
@@ -541,19 +542,60 @@ def run(
         raise typer.Exit(_interrupt.status())
 
 
+#: ``--controllers`` names: each is the variant that sets the scenario's architecture.
+CONTROLLERS = {
+    "mpc-siso": "siso",
+    "mpc-cascade": "cascade",
+    **{kind: kind for kind in BASELINE_KINDS},
+}
+#: The columns of a controller comparison (``--controllers``).
+CONTROLLER_METRICS = (
+    "termination",
+    "rmse_position",
+    "max_error_[xyz]",
+    "saturation_fraction",
+    "effort_w_rms",
+    "solve_us_median",
+    "solve_us_p95",
+)
+
+
+def controller_variants(names: str) -> dict[str, dict[str, Any]]:
+    """``--controllers a,b,…`` as variants that set ``controller.architecture``."""
+    out: dict[str, dict[str, Any]] = {}
+    for name in (n.strip() for n in names.split(",")):
+        if name not in CONTROLLERS:
+            raise ConfigError(
+                f"--controllers: unknown controller {name!r}; known: {', '.join(CONTROLLERS)}"
+            )
+        if name in out:
+            raise ConfigError(f"--controllers: {name!r} is named twice")
+        out[name] = {"controller.architecture": CONTROLLERS[name]}
+    return out
+
+
 @app.command()
 @_interruptible
 def compare(
     scenario: NameOrFile,
     variants: Annotated[
-        list[str],
+        list[str] | None,
         typer.Option(
             "--variant",
             "-v",
             metavar="LABEL:PATH=VALUE,...",
             help="A labelled set of overrides; repeat for each variant.",
         ),
-    ],
+    ] = None,
+    controllers: Annotated[
+        str | None,
+        typer.Option(
+            "--controllers",
+            "-c",
+            metavar="NAME,...",
+            help=f"Controllers to fly, each a variant: {', '.join(CONTROLLERS)}.",
+        ),
+    ] = None,
     overrides: OverrideOpt = None,
     out: OutOpt = None,
     no_plot: NoPlotOpt = False,
@@ -568,14 +610,27 @@ def compare(
     each variant is saved in its own folder under runs/ (quadmpc show can redraw it); the
     overlay figures, compare.json and the campaign's tables go into the output folder.
 
+    --controllers adds one variant per controller (its architecture; a baseline uses the
+    scenario's estimator and design rules) and tabulates position RMSE, max error, rotor
+    saturation, effort, solve time p50/p95 (per control tick, all loops) and how each run
+    ended.
+
     Example: quadmpc compare thesis-fig-4.13 --set duration=20
     --variant none:controller.estimator.kind=none
     --variant luenberger:controller.estimator.kind=luenberger
     --variant eso:controller.estimator.kind=eso
+
+    Example: quadmpc compare crazyflie-circle --controllers mpc-siso,pid,se3,lqr,ladrc
     """
     with _user_errors():
         base = parse_overrides(overrides or [])
-        specs = parse_variants(variants)
+        specs = parse_variants(variants or [])
+        for label, spec in (controller_variants(controllers) if controllers else {}).items():
+            if label in specs:
+                raise ConfigError(f"--controllers: {label!r} is also a --variant label")
+            specs[label] = spec
+        if not specs:
+            raise ConfigError("give at least one --variant or --controllers")
         first = load_scenario(scenario, {**base, **next(iter(specs.values()), {})})
         target = out_folder(out, f"{first.name}-compare", overwrite=overwrite)
         camp = campaign_from_dict(
@@ -601,7 +656,8 @@ def compare(
     if not no_plot:
         _draw(lambda: type(next(iter(results.values()))).overlay(results), folder)
     records = {label: folder / path / METRICS_FILE for label, path in _variant_dirs(camp).items()}
-    _present(results, records, as_json=as_json, patterns=metric)
+    default = CONTROLLER_METRICS if controllers and not metric else metric
+    _present(results, records, as_json=as_json, patterns=default)
     typer.echo(f"saved to {folder}", err=True)
 
 

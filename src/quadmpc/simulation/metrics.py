@@ -13,6 +13,9 @@
   ``saturation_fraction`` — share of plant steps with a clipped rotor;
 * per loop: ``fallbacks_<loop>``, ``solves_<loop>``, ``solve_us_median_<loop>``,
   ``solve_us_p95_<loop>``, ``solve_us_max_<loop>``, ``slack_max_<loop>``;
+  ``solve_us_median``, ``solve_us_p95`` — of the controller's compute time per control
+  tick, the solve times of every loop that ticked at the same instant summed (comparable
+  across architectures with one loop or six);
 * ``disturbance_rmse_<channel>`` — error of the estimated disturbance accelerations;
 * ``wall_time``, ``real_time_factor``, ``termination``, ``message``, ``duration``.
 """
@@ -54,6 +57,20 @@ def step_response(t: np.ndarray, y: np.ndarray, r: np.ndarray) -> dict[str, floa
     else:
         settling = float(t[after][outside[-1] + 1] - t[k])
     return {"overshoot_pct": overshoot, "settling_time": settling}
+
+
+def _tick_solve_times(loops: dict[str, dict[str, np.ndarray]]) -> dict[str, float]:
+    """``solve_us_median`` and ``solve_us_p95`` of the per-tick sums (module docstring)."""
+    t = np.concatenate([log["t"] for log in loops.values()]) if loops else np.empty(0)
+    if not t.size:
+        return {}
+    st = np.concatenate([log["solve_time"] for log in loops.values()]) * 1e6
+    _, tick = np.unique(t, return_inverse=True)
+    per_tick = np.bincount(tick, weights=st)
+    return {
+        "solve_us_median": float(np.median(per_tick)),
+        "solve_us_p95": float(np.percentile(per_tick, 95)),
+    }
 
 
 def compute_metrics(result: SimResult) -> dict[str, Any]:
@@ -106,6 +123,7 @@ def compute_metrics(result: SimResult) -> dict[str, Any]:
             m[f"solve_us_max_{loop}"] = float(np.max(st))
             m[f"slack_max_{loop}"] = float(np.max(log["slack"]))
     m["fallbacks_total"] = int(sum(m[f"fallbacks_{loop}"] for loop in result.loops))
+    m.update(_tick_solve_times(result.loops))
 
     for i, ch in enumerate(DISTURBANCE_NAMES):
         est = result.d_est[:, i]

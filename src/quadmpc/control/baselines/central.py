@@ -12,7 +12,8 @@ carry the known term ``d_k = −A_I x̃_ref,k``::
     ξ_{k+1} = A ξ_k + B u_k + d_k
 Weights and the terminal cost are the LQR's (Bryson's rule, DARE): without active
 constraints, on a hover reference, the first input equals the LQR's ``−K ξ``. The tilt
-bound is a soft bound on ``φ`` and ``θ`` of the predictions. Horizon: ``horizon_periods`` attitude time constants, 10 to 50 steps.
+bound is a soft bound on ``φ`` and ``θ`` of the predictions. Horizon: ``horizon_periods``
+attitude time constants, 10 to 20 steps.
 """
 
 from __future__ import annotations
@@ -31,9 +32,9 @@ from quadmpc.references import ReferenceLike
 
 
 def central_horizon(design: BaselineDesign, Ts: float) -> int:
-    """``horizon_periods`` time constants of the attitude loop, 10 to 50 steps."""
+    """``horizon_periods`` time constants of the attitude loop, 10 to 20 steps."""
     steps = math.ceil(design.rules.horizon_periods / (design.bandwidth["theta"] * Ts))
-    return int(min(50, max(10, steps)))
+    return int(min(20, max(10, steps)))
 
 
 class CentralMPC(IntegralLQR):

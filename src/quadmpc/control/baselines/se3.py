@@ -7,7 +7,7 @@ here), the law of the paper's eqs. (11)–(12) is::
 
     F_d = −k_x e_x − k_v e_v + m g e₃ + m a_d           (world force wanted)
     f   = F_d · R e₃                                    (collective thrust)
-    R_d = [b₂ × b₃, b₂, b₃],  b₃ = F_d/‖F_d‖,  b₂ = b₃ × b₁c/‖b₃ × b₁c‖,  b₁c = (cos ψ_d, sin ψ_d, 0)
+    R_d = [b₂ × b₃, b₂, b₃], b₃ = F_d/‖F_d‖, b₂ = b₃ × b₁c/‖b₃ × b₁c‖, b₁c = (cos ψ_d, sin ψ_d, 0)
     e_R = ½ vee(R_dᵀ R − Rᵀ R_d),   e_Ω = Ω − Rᵀ R_d Ω_d
     M   = −k_R e_R − k_Ω e_Ω + Ω × JΩ − J (Ω̂ Rᵀ R_d Ω_d − Rᵀ R_d Ω̇_d)
 
