@@ -161,7 +161,7 @@ def test_hover_is_an_equilibrium(kind):
 def test_step_response_settles(kind):
     """A 0.5 m step in x on the X500 (position bandwidth 3 rad/s, 12.5 ms motors): the
     error is within 10 % of the step at 6 s and smaller than at 3 s, the overshoot below
-    30 % (measured: every baseline within 1 cm but the LQR, 2.4 cm, whose integrators are
+    30 % (measured at 6 s: the others within 2 cm, the LQR 2.4 cm: its integrators are
     weighted by Bryson's rule and slow)."""
     params = QuadParams.preset("x500")
     ctrl = build_baseline(params, _settings(kind))
