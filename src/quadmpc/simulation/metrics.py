@@ -13,6 +13,9 @@
   ``saturation_fraction`` — share of plant steps with a clipped rotor;
 * per loop: ``fallbacks_<loop>``, ``solves_<loop>``, ``solve_us_median_<loop>``,
   ``solve_us_p95_<loop>``, ``solve_us_max_<loop>``, ``slack_max_<loop>``;
+  ``solve_us_median``, ``solve_us_p95`` — of the controller's compute time per control
+  tick, the solve times of every loop that ticked at the same instant summed (comparable
+  across architectures with one loop or six);
 * ``disturbance_rmse_<channel>`` — error of the estimated disturbance accelerations;
 * ``wall_time``, ``real_time_factor``, ``termination``, ``message``, ``duration``.
 """
@@ -206,6 +209,20 @@ class PlantRateMetrics:
         return m
 
 
+def _tick_solve_times(loops: dict[str, dict[str, np.ndarray]]) -> dict[str, float]:
+    """``solve_us_median`` and ``solve_us_p95`` of the per-tick sums (module docstring)."""
+    t = np.concatenate([log["t"] for log in loops.values()]) if loops else np.empty(0)
+    if not t.size:
+        return {}
+    st = np.concatenate([log["solve_time"] for log in loops.values()]) * 1e6
+    _, tick = np.unique(t, return_inverse=True)
+    per_tick = np.bincount(tick, weights=st)
+    return {
+        "solve_us_median": float(np.median(per_tick)),
+        "solve_us_p95": float(np.percentile(per_tick, 95)),
+    }
+
+
 def compute_metrics(result: SimResult) -> dict[str, Any]:
     """The figures of merit of ``result`` (see the module docstring): the plant-rate ones
     from ``result.plant_metrics`` when the simulator accumulated them over every plant step,
@@ -240,6 +257,7 @@ def compute_metrics(result: SimResult) -> dict[str, Any]:
             m[f"solve_us_max_{loop}"] = float(np.max(st))
             m[f"slack_max_{loop}"] = float(np.max(log["slack"]))
     m["fallbacks_total"] = int(sum(m[f"fallbacks_{loop}"] for loop in result.loops))
+    m.update(_tick_solve_times(result.loops))
 
     timing = result.timing
     m["wall_time"] = float(timing.get("wall", math.nan))
