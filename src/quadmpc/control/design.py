@@ -336,19 +336,6 @@ def loop_bandwidths(
     notes : list of str
         Which rule set each number.
     """
-    with one_blas_thread():  # small matrices only: a second BLAS thread would only spin
-        return _design(vehicle, noise, Ts_outer, Ts_inner, Ts_observer, estimator, rules)
-
-
-def _design(
-    vehicle: QuadParams,
-    noise: SensorNoise | None,
-    Ts_outer: float,
-    Ts_inner: float,
-    Ts_observer: float | None,
-    estimator: str,
-    rules: DesignRules | None,
-) -> Design:
     rules = rules or DesignRules()
     noise = noise or SensorNoise()
     auth = hover_authority(vehicle, rules.thrust_margin, rules.max_tilt)
@@ -424,6 +411,19 @@ def design_controller(
     -------
     Design
     """
+    with one_blas_thread():  # small matrices only: a second BLAS thread would only spin
+        return _design(vehicle, noise, Ts_outer, Ts_inner, Ts_observer, estimator, rules)
+
+
+def _design(
+    vehicle: QuadParams,
+    noise: SensorNoise | None,
+    Ts_outer: float,
+    Ts_inner: float,
+    Ts_observer: float | None,
+    estimator: str,
+    rules: DesignRules | None,
+) -> Design:
     rules = rules or DesignRules()
     noise = noise or SensorNoise()
     quad = Quadrotor(vehicle)
