@@ -112,7 +112,10 @@ def test_the_example_flies_fig_4_13_as_the_builtin_simulator(example):
     quarter turn)."""
     duration = 15.0
     flight = example.fly(duration)
-    scenario = quadmpc.load_scenario("thesis-fig-4.13-preview", {"duration": duration})
+    # Logged at every plant step, as the example logs its own 1 ms plant steps.
+    scenario = quadmpc.load_scenario(
+        "thesis-fig-4.13-preview", {"duration": duration, "log.rate": "plant"}
+    )
     builtin = quadmpc.simulate_scenario(scenario)
     assert builtin.termination is quadmpc.Termination.COMPLETED
     np.testing.assert_allclose(flight.t, builtin.t)

@@ -406,7 +406,12 @@ def test_sensor_noise_reaches_the_controller_only_and_is_seeded():
         "position": {"rate": 100, "noise": 0.01},
         "attitude": {"rate": 100, "noise": "0.2 deg"},
     }
-    over = {"duration": 5.0, "sensors": noise, "controller.estimator.kind": "none"}
+    over = {
+        "duration": 5.0,
+        "sensors": noise,
+        "controller.estimator.kind": "none",
+        "log.rate": "plant",
+    }
     a = quadmpc.simulate_scenario(quadmpc.load_scenario("thesis-fig-4.13", over))
     b = quadmpc.simulate_scenario(quadmpc.load_scenario("thesis-fig-4.13", over))
     clean = quadmpc.simulate_scenario(
