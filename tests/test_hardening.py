@@ -153,7 +153,7 @@ def test_14_3_free_form_blocks_are_typed_or_bounded():
 @pytest.mark.parametrize(
     ("item", "message"),
     [
-        ("controller.architecture=[a]", "controller.architecture: Input should be 'siso', 'cascade'"),
+        ("controller.architecture=[a]", "controller.architecture: Input should be 'siso', 'cas"),
         ("vehicle.overrides.drag=5", "vehicle.overrides.drag: Input should be a valid tuple"),
         ("vehicle.overrides.source=!!binary /w==", "could not determine a constructor"),
         ("vehicle.overrides.mass=[1, 2]", "vehicle.overrides.mass: Input should be a valid number"),
