@@ -34,6 +34,11 @@ class Termination(StrEnum):
     """The controller raised."""
     INTERRUPTED = "interrupted"
     """Stopped by the user (Ctrl-C, SIGTERM); the partial result is kept."""
+    DEGRADED = "degraded"
+    """The run reached its end inside its envelope, but the controller gave up part of its
+    task (a rotor fault made full-attitude flight impossible: yaw given up, position held)."""
+    LANDED = "landed"
+    """The controller gave up the reference and landed (after a rotor fault)."""
 
 
 @runtime_checkable

@@ -24,11 +24,12 @@ class RotorModel:
     Parameters
     ----------
     quad : Quadrotor
-        The controller's model of the vehicle (its τ, limits and mixing).
+        The controller's model of the vehicle (its τ, limits and mixing; the mixing
+        changes with :meth:`set_mixing`).
     """
 
     def __init__(self, quad: Quadrotor) -> None:
-        self._quad = quad
+        self._M = quad.M
         self.tau = quad.params.motor_time_constant
         self._lo, self._hi = quad.params.w_min, quad.params.w_max
         self.reset(np.zeros(4), 0.0)
@@ -38,12 +39,18 @@ class RotorModel:
         self._w = np.clip(np.asarray(w, dtype=float), self._lo, self._hi)
         self._cmd = self._w.copy()
         self._t = t
-        self.U = self._quad.M @ self._w
+        self.U = self._M @ self._w
 
     @property
     def w(self) -> np.ndarray:
         """What the rotors deliver now (normalized ``ω²``)."""
         return self._w
+
+    def set_mixing(self, M: np.ndarray) -> None:
+        """Deliver through the mixing ``M`` from now on (a known or detected rotor fault:
+        the effective mixing of :class:`~quadmpc.control.allocation.RotorAllocation`)."""
+        self._M = M
+        self.U = M @ self._w
 
     def advance(self, t: float) -> None:
         """Age the model to time ``t`` under the command held since the last one."""
@@ -56,7 +63,7 @@ class RotorModel:
         decay = math.exp(-dt / self.tau)
         root = np.sqrt(self._cmd) + (np.sqrt(self._w) - np.sqrt(self._cmd)) * decay
         self._w = root * root
-        self.U = self._quad.M @ self._w
+        self.U = self._M @ self._w
 
     def command(self, w: np.ndarray, t: float) -> None:
         """A new command at time ``t`` (already within the limits)."""
@@ -64,4 +71,4 @@ class RotorModel:
         self._cmd = w
         if self.tau == 0:
             self._w = w
-            self.U = self._quad.M @ w
+            self.U = self._M @ w

@@ -23,13 +23,16 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from typing import ClassVar
 
 import numpy as np
 
 from quadmpc.control.actuators import RotorModel
-from quadmpc.control.base import Command, LoopInfo, base_period
+from quadmpc.control.allocation import RotorAllocation
+from quadmpc.control.base import NOMINAL, Command, ControllerEvent, Health, LoopInfo, base_period
 from quadmpc.control.estimators import make_estimator
+from quadmpc.control.faults import FaultManager
 from quadmpc.control.loops import MPCLoop
 from quadmpc.control.settings import ControllerSettings
 from quadmpc.errors import ParameterError
@@ -70,19 +73,37 @@ class QuadController(ABC):
             for name, loop in settings.loops.items()
         }
         self.estimator = make_estimator(quad, settings.estimator, self.loops, strict=strict)
+        self.allocation = RotorAllocation(quad, settings.allocation)
+        self.faults = (
+            FaultManager(quad, settings.faults, self.allocation, self.rotors, strict=strict)
+            if settings.faults.active
+            else None
+        )
         self.periods = [lp.settings.Ts for lp in self.loops.values()]
         self.periods += list(self.estimator.periods)
+        self.periods += list(self.faults.periods if self.faults else ())
         self.base_period = base_period(self.periods)
         self._w0 = quad.hover()[1]
+        self._demand = self.quad.M @ self._w0  # the loops' latest body inputs
         self._hold(self._w0, 0.0)
 
     def _hold(self, w: np.ndarray, t: float) -> None:
         w_sat, sat = self.quad.saturate(w)
-        self._issue(Command(t, self.quad.M @ w_sat, w_sat, sat))
+        self._issue(Command(t, self.allocation.M @ w_sat, w_sat, sat))
 
     def _issue(self, command: Command) -> None:
         self.command = command
         self.rotors.command(command.w, command.t)
+
+    @property
+    def health(self) -> Health:
+        """Nominal, or the degraded mode a rotor fault forced (:mod:`quadmpc.control.faults`)."""
+        return self.faults.health if self.faults else NOMINAL
+
+    @property
+    def events(self) -> list[ControllerEvent]:
+        """What the controller learned and decided about rotor faults, in time order."""
+        return list(self.faults.events) if self.faults else []
 
     @property
     def disturbance_estimate(self) -> np.ndarray:
@@ -94,9 +115,13 @@ class QuadController(ABC):
         (positions, velocities, angles and rates: an estimator starts from all of them)."""
         for loop in self.loops.values():
             loop.reset(t0)
+        x0 = np.asarray(x0, dtype=float)
         self.rotors.reset(self._w0, t0)  # the rotors hold the hover command at the start
+        if self.faults:
+            self.faults.reset(t0, x0)
+        self._demand = self.quad.M @ self._w0
         self._hold(self._w0, t0)
-        self.estimator.reset(t0, np.asarray(x0, dtype=float), self.rotors.U)
+        self.estimator.reset(t0, x0, self.rotors.U)
 
     def _solve(self, loop: MPCLoop, t: float, x: np.ndarray, ref: np.ndarray) -> np.ndarray:
         """Solve ``loop`` with its disturbance estimate, from what the rotors deliver;
@@ -110,6 +135,9 @@ class QuadController(ABC):
         x = np.asarray(x, dtype=float)
         self.rotors.advance(t)
         self.estimator.update(t, x, self.rotors.U)
+        if self.faults:
+            self.faults.update(t, x)
+            reference = self.faults.reference(reference)
         x = self.estimator.state(x)
         for name in self.outer_names:
             loop = self.loops[name]
@@ -166,6 +194,12 @@ class SISOController(QuadController):
     outer_names = ("x", "y")
     inner_names = ("theta", "phi", "psi", "z")
     _POS: ClassVar[dict[str, int]] = {"x": 0, "y": 1, "z": 2}
+    _channel: ClassVar[dict[str, int]] = {
+        "z": INPUT_NAMES.index("F"),
+        "phi": INPUT_NAMES.index("tau_x"),
+        "theta": INPUT_NAMES.index("tau_y"),
+        "psi": INPUT_NAMES.index("tau_z"),
+    }
 
     def _solve_outer(self, loop: MPCLoop, t: float, x: np.ndarray, ref: ReferenceLike) -> None:
         s = self._preview(ref, t, loop)
@@ -174,11 +208,12 @@ class SISOController(QuadController):
     def _solve_inner(
         self, loops: list[MPCLoop], t: float, x: np.ndarray, ref: ReferenceLike
     ) -> None:
-        U = self.command.U.copy()
+        U = self._demand.copy()
         # Previews are shared by the loops that tick now on the same horizon grid.
         tilts: dict[tuple[float, int], tuple[np.ndarray, np.ndarray]] = {}
         samples: dict[tuple[float, int], ReferenceSample] = {}
-        for loop in loops:
+
+        def solve(loop: MPCLoop) -> None:
             times = self._times(t, loop)
             key = (loop.settings.Ts, loop.horizon)
             if loop.name in ("theta", "phi"):
@@ -190,12 +225,40 @@ class SISOController(QuadController):
                     samples[key] = self._preview(ref, t, loop)
                 s = samples[key]
                 r = s.yaw[:, None] if loop.name == "psi" else s.pos[:, 2, None]
-            U[INPUT_NAMES.index(loop.model.inputs[0])] = self._solve(loop, t, x, r)[0]
-        if self.settings.mixer == "priority":
-            w, sat = self.quad.mix_prioritized(U)
-            self._issue(Command(t, self.quad.M @ w, w, sat))
+            U[self._channel[loop.name]] = self._solve(loop, t, x, r)[0]
+
+        yaw_free = self.faults is not None and self.faults.yaw_free
+        if self.settings.input_bounds == "rotor":
+            self._solve_by_priority(loops, U, solve, yaw_free)
         else:
-            self._hold(self.quad.mix(U), t)
+            for loop in loops:
+                if not (yaw_free and loop.name == "psi"):
+                    solve(loop)
+        if yaw_free:  # give up yaw: the torque the rotors must produce, nearest zero
+            lo, hi = self.allocation.channel_range(3, (0, 1, 2), U)
+            U[3] = min(max(0.0, lo), hi)
+        w, sat = self.allocation.mix(U, self.settings.mixer)
+        self._demand = U
+        self._issue(Command(t, self.allocation.M @ w, w, sat, U.copy()))
+
+    def _solve_by_priority(
+        self, loops: list[MPCLoop], U: np.ndarray, solve: Callable[[MPCLoop], None], yaw_free: bool
+    ) -> None:
+        """Solve the due loops level by level of the allocation priority, each level bounded
+        by what the rotors deliver given the inputs of the levels above, those below free
+        (:meth:`~quadmpc.control.allocation.RotorAllocation.level_bounds`); a loop that is
+        not due keeps its input, fixed for the levels below."""
+        due = {self._channel[lp.name]: lp for lp in loops if not (yaw_free and lp.name == "psi")}
+        fixed: list[int] = []
+        for level in self.allocation.levels:
+            chans = [c for c in level if c in due]
+            if chans:
+                held = [c for c in level if c not in due]
+                lo, hi = self.allocation.level_bounds(chans, fixed + held, U)
+                for c, lo_c, hi_c in zip(chans, lo, hi, strict=True):
+                    due[c].set_input_bounds(np.array([lo_c]), np.array([hi_c]))
+                    solve(due[c])
+            fixed += list(level)
 
     def _tilt_preview(self, times: np.ndarray, psi: float) -> tuple[np.ndarray, np.ndarray]:
         """Pitch and roll references from the x and y plans at the given times."""

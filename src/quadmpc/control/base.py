@@ -5,6 +5,7 @@ A controller is simulator-independent::
     controller.reset(x0, t0)                    # full 12-state: every estimator starts from it
     cmd = controller.update(t, x, reference)    # at every multiple of controller.base_period
     cmd.U, cmd.w                                # body inputs [F, τx, τy, τz], rotor commands
+    controller.health, controller.events        # optional: degraded modes, fault events
 
 ``x`` is the measured 12-state ``[x, y, z, vx, vy, vz, φ, θ, ψ, p, q, r]`` (world position and
 velocity, ZYX Euler angles, body rates; docs/conventions.md); :mod:`quadmpc.model.frames`
@@ -40,12 +41,15 @@ class Command:
         Rotor commands, always within the vehicle's limits.
     saturated : numpy.ndarray of bool, shape (4,)
         Which rotors the mixer had to clip.
+    demand : numpy.ndarray, shape (4,), optional
+        The body inputs the control loops asked for (None: ``U``, nothing was lost).
     """
 
     t: float
     U: np.ndarray
     w: np.ndarray
     saturated: np.ndarray
+    demand: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -91,6 +95,71 @@ class LoopInfo:
             inputs=tuple(data["inputs"]),
             bounds={k: (float(v[0]), float(v[1])) for k, v in dict(data["bounds"]).items()},
         )
+
+
+@dataclass(frozen=True)
+class ControllerEvent:
+    """Something a controller decided or learned during a run (faults, degraded modes).
+
+    Attributes
+    ----------
+    t : float
+        When (s).
+    kind : str
+        ``fault-known`` (told of a fault), ``fault-detected`` (its detector isolated one),
+        ``degraded`` (full-attitude hover lost: yaw given up, position held),
+        ``hover-impossible``, ``landing``, ``landed``.
+    message : str
+        One line.
+    rotor : int or None
+        The rotor concerned (1–4), for fault events.
+    efficiency : float or None
+        Its efficiency as the controller now models it.
+    position : tuple of float or None
+        The position held from then on (degraded and landing events).
+    """
+
+    t: float
+    kind: str
+    message: str
+    rotor: int | None = None
+    efficiency: float | None = None
+    position: tuple[float, float, float] | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data (for result files)."""
+        data: dict[str, Any] = {"t": self.t, "kind": self.kind, "message": self.message}
+        for key in ("rotor", "efficiency"):
+            if getattr(self, key) is not None:
+                data[key] = getattr(self, key)
+        if self.position is not None:
+            data["position"] = list(self.position)
+        return data
+
+
+@dataclass(frozen=True)
+class Health:
+    """A controller's mode, for the simulator and the result (optional ``health`` attribute).
+
+    Attributes
+    ----------
+    mode : {"nominal", "degraded", "landing", "landed"}
+        ``degraded``: full-attitude flight is lost and the controller holds a position
+        instead of the reference, yaw given up; ``landing``: descending to the ground;
+        ``landed``: on the ground (the run ends).
+    reason : str
+        Why, in one line ("" when nominal).
+    target : numpy.ndarray or None
+        The position (3,) the controller flies to instead of the reference, or None.
+    """
+
+    mode: str = "nominal"
+    reason: str = ""
+    target: np.ndarray | None = None
+
+
+NOMINAL = Health()
+"""The health of a controller that follows its reference."""
 
 
 @runtime_checkable

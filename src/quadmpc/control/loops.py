@@ -425,6 +425,7 @@ class MPCLoop:
             else None
             for u in inputs
         ]
+        self._u_box = (u_lo, u_hi)  # the loop's own input bounds (physical and settings)
         self.schedule = Schedule(settings.Ts, f"loop {name!r}", strict=strict_timing)
         self.preview_offsets = settings.Ts * np.arange(1, N + 1)
         self.preview = PreviewCache(settings.Ts, N)
@@ -466,6 +467,21 @@ class MPCLoop:
         self.u0 = u0.copy()
         self.log.record(t, ref[0], self.mpc, u0, time.perf_counter() - c0)
         return u0
+
+    def set_input_bounds(self, lo: np.ndarray, hi: np.ndarray) -> None:
+        """Bound the inputs of the next solves by ``[lo, hi]`` as well as by the loop's own
+        bounds (what the rotors can deliver now: :mod:`quadmpc.control.allocation`).
+
+        Where the two do not overlap the rotors' range wins, at its end nearest the loop's
+        own bounds: the loop cannot plan an input the rotors do not deliver.
+        """
+        own_lo, own_hi = self._u_box
+        new_lo, new_hi = np.maximum(lo, own_lo), np.minimum(hi, own_hi)
+        apart = new_lo > new_hi
+        if apart.any():
+            near = np.where(hi < own_lo, hi, lo)
+            new_lo, new_hi = np.where(apart, near, new_lo), np.where(apart, near, new_hi)
+        self.mpc.set_input_bounds(new_lo, new_hi)
 
     def applied_input(self, U: np.ndarray, w: np.ndarray) -> np.ndarray:
         """The input the loop's model saw over its last period: applied rotor/body inputs,

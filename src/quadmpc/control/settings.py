@@ -20,7 +20,10 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, Literal
 
+import numpy as np
+
 from quadmpc.errors import ParameterError
+from quadmpc.model import INPUT_NAMES, MotorFault
 
 Architecture = Literal["siso", "cascade"]
 EstimatorKind = Literal["none", "luenberger", "eso", "kalman"]
@@ -311,6 +314,165 @@ class EstimatorSettings:
         object.__setattr__(self, "channels", channels)
 
 
+DEFAULT_PRIORITY: tuple[tuple[str, ...], ...] = (("F",), ("tau_x", "tau_y"), ("tau_z",))
+"""Thrust first, then roll and pitch together, then yaw (the order flight stacks keep)."""
+
+LEVEL_WEIGHT = 100.0
+"""Ratio of the QP allocator's channel weights between consecutive priority levels."""
+
+
+@dataclass(frozen=True)
+class AllocationSettings:
+    """How body inputs are bounded and allocated to the rotors.
+
+    Attributes
+    ----------
+    priority : tuple of tuple of str
+        Priority levels of the body inputs (``F``, ``tau_x``, ``tau_y``, ``tau_z``), highest
+        first, each input exactly once (:data:`DEFAULT_PRIORITY`).
+    weights : mapping of input name to float
+        The QP allocator's weight of each input's error, per unit of the input's full
+        range; inputs left out get ``LEVEL_WEIGHT`` to the power of the number of levels
+        below theirs (1e4, 1e2, 1 for the default levels).
+    regularization : float
+        The QP allocator's weight on ``‖w − w_hover‖²`` (keeps the QP strictly convex and
+        picks one solution when several deliver the same inputs).
+    """
+
+    priority: tuple[tuple[str, ...], ...] = DEFAULT_PRIORITY
+    weights: Mapping[str, float] | None = None
+    regularization: float = 1e-6
+
+    def __post_init__(self) -> None:
+        levels = tuple(tuple(level) for level in self.priority)
+        flat = [c for level in levels for c in level]
+        if sorted(flat) != sorted(INPUT_NAMES) or any(not level for level in levels):
+            raise ParameterError(
+                f"priority: expected non-empty levels holding each of {', '.join(INPUT_NAMES)} "
+                f"exactly once, got {[list(level) for level in levels]}"
+            )
+        object.__setattr__(self, "priority", levels)
+        weights = dict(self.weights or {})
+        for name, value in weights.items():
+            if name not in INPUT_NAMES:
+                raise ParameterError(
+                    f"weights.{name}: unknown input; allowed: {', '.join(INPUT_NAMES)}"
+                )
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, int | float)
+                or not (math.isfinite(value) and value > 0)
+            ):
+                raise ParameterError(f"weights.{name}: expected a finite number > 0, got {value!r}")
+        object.__setattr__(self, "weights", {k: float(v) for k, v in weights.items()})
+        reg = self.regularization
+        if (
+            isinstance(reg, bool)
+            or not isinstance(reg, int | float)
+            or not (math.isfinite(reg) and reg > 0)
+        ):
+            raise ParameterError(f"regularization: expected a finite number > 0, got {reg!r}")
+        object.__setattr__(self, "regularization", float(reg))
+
+    def channel_weights(self) -> np.ndarray:
+        """The weight of each body input, in the order of ``INPUT_NAMES``."""
+        depth = len(self.priority)
+        out = np.empty(len(INPUT_NAMES))
+        for k, level in enumerate(self.priority):
+            for name in level:
+                out[INPUT_NAMES.index(name)] = self.weights.get(
+                    name, LEVEL_WEIGHT ** (depth - 1 - k)
+                )
+        return out
+
+
+@dataclass(frozen=True)
+class DetectorSettings:
+    """The rotor fault detector and isolator (:class:`~quadmpc.control.faults.FaultDetector`).
+
+    Attributes
+    ----------
+    Ts : float
+        Its sample time (s).
+    bandwidth : float
+        Bandwidth (rad/s) of its first-order ESOs on the vertical speed and body rates.
+    threshold : float
+        Smallest loss of effectiveness it reports (fraction of a rotor's thrust).
+    fit : float
+        Largest share of the residual the isolated rotor may leave unexplained.
+    confirm : float
+        How long (s) the same rotor and a loss above ``threshold`` must persist.
+    baseline : float
+        Time constant (s) of the slow residual baseline (wind, model error) it subtracts.
+    """
+
+    Ts: float = 0.01
+    bandwidth: float = 25.0
+    threshold: float = 0.1
+    fit: float = 0.35
+    confirm: float = 0.1
+    baseline: float = 5.0
+
+    def __post_init__(self) -> None:
+        for name in ("Ts", "bandwidth", "threshold", "fit", "confirm", "baseline"):
+            object.__setattr__(self, name, _number(getattr(self, name), name))
+        for name in ("threshold", "fit"):
+            if getattr(self, name) >= 1:
+                raise ParameterError(f"{name}: must be below 1, got {getattr(self, name)!r}")
+
+
+@dataclass(frozen=True)
+class FaultSettings:
+    """What the controller knows of rotor faults and what it does about them.
+
+    Attributes
+    ----------
+    known : tuple of MotorFault
+        Faults the controller is told of (rotor, efficiency, from ``t0``, until ``t1``): at
+        each one's start it reconfigures its mixing and input bounds.
+    detect : bool
+        Run the fault detector and reconfigure for what it isolates.
+    detector : DetectorSettings
+    on_loss : {"land", "hold"}
+        When full-attitude hover becomes impossible, yaw is given up and the position held
+        where it was; ``land`` then descends after ``hold_time``, ``hold`` keeps holding.
+    hold_time : float
+        Seconds held before landing (``land``).
+    land_speed : float
+        Descent speed (m/s) when landing.
+    ground : float
+        Altitude (m) of the ground it lands on.
+    """
+
+    known: tuple[MotorFault, ...] = ()
+    detect: bool = False
+    detector: DetectorSettings = field(default_factory=DetectorSettings)
+    on_loss: Literal["land", "hold"] = "land"
+    hold_time: float = 5.0
+    land_speed: float = 0.5
+    ground: float = 0.0
+
+    def __post_init__(self) -> None:
+        known = tuple(self.known)
+        for i, f in enumerate(known):
+            if not isinstance(f, MotorFault):
+                raise ParameterError(f"known[{i}]: expected MotorFault, got {type(f).__name__}")
+        object.__setattr__(self, "known", known)
+        if self.on_loss not in ("land", "hold"):
+            raise ParameterError(f"on_loss: expected 'land' or 'hold', got {self.on_loss!r}")
+        object.__setattr__(self, "hold_time", _number(self.hold_time, "hold_time", strict=False))
+        object.__setattr__(self, "land_speed", _number(self.land_speed, "land_speed"))
+        g = self.ground
+        if isinstance(g, bool) or not isinstance(g, int | float) or not math.isfinite(g):
+            raise ParameterError(f"ground: expected a finite number, got {g!r}")
+        object.__setattr__(self, "ground", float(g))
+
+    @property
+    def active(self) -> bool:
+        """Whether the controller manages faults at all."""
+        return bool(self.known) or self.detect
+
+
 @dataclass(frozen=True)
 class ControllerSettings:
     """A quadrotor controller: architecture, MPC loops, estimator, mixing and logging.
@@ -327,9 +489,20 @@ class ControllerSettings:
     preview : bool
         Give the loops the trajectory over their horizon (this project's option, the
         default); false holds r(t) over it, as the thesis does.
-    mixer : {"clip", "priority"}
+    mixer : {"clip", "priority", "qp"}
         How body inputs beyond the rotors' range are mixed (SISO scheme): ``clip`` clips
-        each rotor; ``priority`` gives up yaw torque first, then roll/pitch torque.
+        each rotor; ``priority`` gives up yaw torque first, then roll/pitch torque; ``qp``
+        the centralized allocator, a weighted QP over the rotor box
+        (:meth:`~quadmpc.control.allocation.RotorAllocation.allocate_qp`).
+    input_bounds : {"fixed", "rotor"}
+        The SISO loops' body-input bounds: ``fixed``, the thesis' boxes (Table 3.3, each
+        input alone over the rotor box); ``rotor``, recomputed every tick from the rotor
+        polytope by priority (:mod:`quadmpc.control.allocation`), so that the loops plan
+        only what the rotors deliver together.
+    allocation : AllocationSettings
+        Priorities and weights of the rotor-feasible bounds and of the QP allocator.
+    faults : FaultSettings
+        Known faults, the fault detector, and what to do when hover is lost (SISO scheme).
     log_limit : int or None
         Per-solve records kept per loop: ``None`` keeps every solve, ``0`` none, ``n`` the
         latest n (memory stays bounded on long flights).
@@ -349,7 +522,10 @@ class ControllerSettings:
     estimator: EstimatorSettings = field(default_factory=EstimatorSettings)
     yaw_compensation: bool = True
     preview: bool = True
-    mixer: Literal["clip", "priority"] = "clip"
+    mixer: Literal["clip", "priority", "qp"] = "clip"
+    input_bounds: Literal["fixed", "rotor"] = "fixed"
+    allocation: AllocationSettings = field(default_factory=AllocationSettings)
+    faults: FaultSettings = field(default_factory=FaultSettings)
     log_limit: int | None = None
     timing: Literal["strict", "lenient"] = "strict"
     model_motor_lag: bool = True
@@ -373,8 +549,23 @@ class ControllerSettings:
             if not isinstance(loops[name], LoopSettings):
                 raise ParameterError(f"loops.{name}: expected LoopSettings")
         object.__setattr__(self, "loops", MappingProxyType({n: loops[n] for n in names}))
-        if self.mixer not in ("clip", "priority"):
-            raise ParameterError(f"mixer: expected 'clip' or 'priority', got {self.mixer!r}")
+        if self.mixer not in ("clip", "priority", "qp"):
+            raise ParameterError(f"mixer: expected 'clip', 'priority' or 'qp', got {self.mixer!r}")
+        if self.input_bounds not in ("fixed", "rotor"):
+            raise ParameterError(
+                f"input_bounds: expected 'fixed' or 'rotor', got {self.input_bounds!r}"
+            )
+        for name, cls in (("allocation", AllocationSettings), ("faults", FaultSettings)):
+            if not isinstance(getattr(self, name), cls):
+                raise ParameterError(f"{name}: expected {cls.__name__}")
+        if self.architecture == "cascade" and (
+            self.faults.active or self.input_bounds == "rotor" or self.mixer == "qp"
+        ):
+            raise ParameterError(
+                "faults: known faults, the fault detector, rotor input bounds and the qp "
+                "mixer are for the siso architecture (the cascade's inner MPC commands the "
+                "rotors directly)"
+            )
         if self.timing not in ("strict", "lenient"):
             raise ParameterError(f"timing: expected 'strict' or 'lenient', got {self.timing!r}")
         if self.log_limit is not None and (

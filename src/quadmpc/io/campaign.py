@@ -942,7 +942,15 @@ class _Record(BaseModel):
     grid: dict[str, Any]
     seed: int
     overrides: dict[str, Any]
-    termination: Literal["completed", "non-finite state", "diverged", "controller error", "error"]
+    termination: Literal[
+        "completed",
+        "degraded",
+        "landed",
+        "non-finite state",
+        "diverged",
+        "controller error",
+        "error",
+    ]
     message: str
     wall_time: float
     metrics: dict[str, Any]

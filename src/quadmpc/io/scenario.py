@@ -56,6 +56,12 @@ from quadmpc.control import (
 )
 from quadmpc.control.design import Design, DesignRules, SensorNoise, design_controller
 from quadmpc.control.loops import check_loop
+from quadmpc.control.settings import (
+    DEFAULT_PRIORITY,
+    AllocationSettings,
+    DetectorSettings,
+    FaultSettings,
+)
 from quadmpc.errors import ConfigError, ParameterError
 from quadmpc.io.readers import MAX_DEPTH, PARSERS, MalformedError, check_shape, read_text
 from quadmpc.model import QuadParams, Quadrotor
@@ -416,6 +422,83 @@ class DesignConfig(_Model):
         )
 
 
+_INPUT = Literal["F", "tau_x", "tau_y", "tau_z"]
+
+
+class AllocationConfig(_Model):
+    """Priorities and weights of the rotor-feasible bounds and of the QP allocator
+    (:class:`~quadmpc.control.settings.AllocationSettings`)."""
+
+    priority: Annotated[list[list[_INPUT]], Field(min_length=1, max_length=4)] = Field(
+        default_factory=lambda: [list(level) for level in DEFAULT_PRIORITY]
+    )
+    """Priority levels of the body inputs, highest first, each input once."""
+    weights: dict[_INPUT, PosFloat] = Field(default_factory=dict)
+    """The QP allocator's weight of each input (per unit of its range)."""
+    regularization: PosFloat = 1e-6
+    """The QP allocator's weight on the rotor commands' distance from hover."""
+
+    def settings(self) -> AllocationSettings:
+        """The :class:`~quadmpc.control.settings.AllocationSettings`."""
+        return AllocationSettings(
+            priority=tuple(tuple(level) for level in self.priority),
+            weights=dict(self.weights),
+            regularization=self.regularization,
+        )
+
+    @model_validator(mode="after")
+    def _check(self) -> AllocationConfig:
+        self.settings()
+        return self
+
+
+class DetectorConfig(_Model):
+    """The rotor fault detector (:class:`~quadmpc.control.settings.DetectorSettings`)."""
+
+    Ts: PosFloat = 0.01
+    bandwidth: PosFloat = 25.0
+    """Bandwidth (rad/s) of its ESOs on the vertical speed and body rates."""
+    threshold: Annotated[float, Field(gt=0, lt=1)] = 0.1
+    """Smallest loss of effectiveness it reports."""
+    fit: Annotated[float, Field(gt=0, lt=1)] = 0.35
+    """Largest unexplained share of the residual."""
+    confirm: PosFloat = 0.1
+    """How long (s) an isolation must persist."""
+    baseline: PosFloat = 5.0
+    """Time constant (s) of the residual's slow baseline."""
+
+
+class FaultsConfig(_Model):
+    """What the controller knows of the scenario's rotor ``faults`` and does about them
+    (:class:`~quadmpc.control.settings.FaultSettings`, SISO scheme)."""
+
+    knowledge: Literal["unknown", "known", "detected"] = "unknown"
+    """``unknown``: the controller is not told (its estimators absorb the fault);
+    ``known``: it is told the scenario's faults at their times; ``detected``: its fault
+    detector isolates them."""
+    detector: DetectorConfig = Field(default_factory=DetectorConfig)
+    on_loss: Literal["land", "hold"] = "land"
+    """When full-attitude hover is lost: hold the position, then land (or only hold)."""
+    hold_time: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 5.0
+    """Seconds held before landing."""
+    land_speed: PosFloat = 0.5
+    """Descent speed (m/s)."""
+    ground: Annotated[float, Field(allow_inf_nan=False)] = 0.0
+    """Altitude of the ground (m)."""
+
+    def settings(self, faults: Sequence[MotorFault]) -> FaultSettings:
+        """The settings for a plant with ``faults``."""
+        return FaultSettings(
+            known=tuple(faults) if self.knowledge == "known" else (),
+            detect=self.knowledge == "detected",
+            detector=DetectorSettings(**self.detector.model_dump()),
+            on_loss=self.on_loss,
+            hold_time=self.hold_time,
+            land_speed=self.land_speed,
+            ground=self.ground,
+        )
+
+
 class ControllerConfig(_Model):
     """The control architecture, its MPC loops and its estimator
     (:class:`~quadmpc.control.ControllerSettings`); loops are merged over the thesis'."""
@@ -429,10 +512,16 @@ class ControllerConfig(_Model):
     preview: bool = True
     """Give the loops the trajectory over their horizon (this project's option); false
     holds r(t) over it, as the thesis does (the ``thesis-fig-*`` presets)."""
-    mixer: Literal["clip", "priority"] = "clip"
+    mixer: Literal["clip", "priority", "qp"] = "clip"
     """How body inputs beyond the rotors' range are mixed (SISO scheme): ``clip`` clips
     each rotor (the thesis' saturation); ``priority`` gives up yaw torque first, then
-    roll/pitch torque (:meth:`~quadmpc.model.Quadrotor.mix_prioritized`)."""
+    roll/pitch torque (:meth:`~quadmpc.model.Quadrotor.mix_prioritized`); ``qp`` the
+    centralized allocator, a weighted QP over the rotor box."""
+    input_bounds: Literal["fixed", "rotor"] = "fixed"
+    """The SISO loops' body-input bounds: ``fixed``, the thesis' boxes (Table 3.3);
+    ``rotor``, what the rotors deliver together, recomputed every tick by priority."""
+    allocation: AllocationConfig = Field(default_factory=AllocationConfig)
+    faults: FaultsConfig = Field(default_factory=FaultsConfig)
     log_limit: Annotated[int, Field(ge=0)] | None = None
     """Per-solve records kept per loop (None: all, 0: none, n: the latest n)."""
     model_motor_lag: bool = True
@@ -458,8 +547,9 @@ class ControllerConfig(_Model):
         data["loops"] = _merge_loops(base, data.get("loops"), arch)
         return data
 
-    def settings(self) -> ControllerSettings:
-        """The :class:`~quadmpc.control.ControllerSettings` of this controller."""
+    def settings(self, faults: Sequence[MotorFault] = ()) -> ControllerSettings:
+        """The :class:`~quadmpc.control.ControllerSettings` of this controller, for a plant
+        with ``faults`` (told to it if ``faults.knowledge`` is ``known``)."""
         return ControllerSettings(
             architecture=self.architecture,
             loops={name: cfg.settings() for name, cfg in self.loops.items()},
@@ -467,9 +557,20 @@ class ControllerConfig(_Model):
             yaw_compensation=self.yaw_compensation,
             preview=self.preview,
             mixer=self.mixer,
+            input_bounds=self.input_bounds,
+            allocation=self.allocation.settings(),
+            faults=self.faults.settings(faults),
             log_limit=self.log_limit,
             model_motor_lag=self.model_motor_lag,
         )
+
+    @model_validator(mode="after")
+    def _check(self) -> ControllerConfig:
+        try:
+            self.settings()
+        except ParameterError as exc:
+            raise ValueError(str(exc)) from None
+        return self
 
 
 def _merge_loops(base: dict[str, Any], given: Any, arch: str) -> dict[str, Any]:
@@ -550,7 +651,8 @@ class QuadrotorScenario(_Model):
     """Each ``kind`` plus parameters (see :mod:`quadmpc.simulation.disturbances`)."""
     initial: InitialConfig = Field(default_factory=InitialConfig)
     faults: Annotated[list[MotorFaultConfig], Field(max_length=100)] = Field(default_factory=list)
-    """Motor faults of the plant (the controllers are not told)."""
+    """Motor faults of the plant (the controller is told only with
+    ``controller.faults.knowledge: known``)."""
 
     @model_validator(mode="before")
     @classmethod
@@ -631,7 +733,8 @@ class QuadrotorScenario(_Model):
 
     def make_controller(self) -> QuadController:
         """The controller, designed for the nominal vehicle."""
-        return build_controller(self.vehicle.params(), self.controller.settings())
+        faults = [f.fault() for f in self.faults]
+        return build_controller(self.vehicle.params(), self.controller.settings(faults))
 
     def make_reference(self) -> ReferenceLike:
         """Build the reference object described by ``reference``."""

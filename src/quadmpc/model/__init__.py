@@ -1,7 +1,7 @@
 """The vehicle: parameters and presets, the nonlinear model with its mixing and motor
 dynamics, its linearization, and attitude/state conversions (:mod:`quadmpc.model.frames`)."""
 
-from quadmpc.model.actuators import CommandDelay
+from quadmpc.model.actuators import CommandDelay, MotorFault, rotor_efficiency
 from quadmpc.model.dynamics import Quadrotor, mixing_matrix
 from quadmpc.model.linearize import SUBSYSTEMS, Subsystem, jacobians, subsystem, zoh
 from quadmpc.model.names import DISTURBANCE_NAMES, INPUT_NAMES, ROTOR_NAMES, STATE_NAMES
@@ -14,11 +14,13 @@ __all__ = [
     "STATE_NAMES",
     "SUBSYSTEMS",
     "CommandDelay",
+    "MotorFault",
     "QuadParams",
     "Quadrotor",
     "Subsystem",
     "jacobians",
     "mixing_matrix",
+    "rotor_efficiency",
     "subsystem",
     "zoh",
 ]

@@ -1,4 +1,4 @@
-"""Rotor command transport delay: a FIFO the plant-stepping code holds.
+"""Rotor command transport delay (a FIFO the plant-stepping code holds) and rotor faults.
 
 The thesis' rotors act on their command at once. A real vehicle's command reaches the
 motors late (bus, ESC update, PWM period); :class:`CommandDelay` models this as a pure
@@ -12,6 +12,8 @@ kernel.
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -110,4 +112,51 @@ class CommandDelay:
         return segments
 
 
-__all__ = ["CommandDelay", "delay_steps"]
+@dataclass(frozen=True)
+class MotorFault:
+    """A rotor that delivers only a fraction of its commanded thrust and torque.
+
+    Attributes
+    ----------
+    rotor : int
+        Rotor number, 1–4 (the layout's numbering, docs/conventions.md).
+    efficiency : float
+        Fraction of the commanded ``w`` the rotor delivers, in [0, 1] (0: the rotor is lost).
+    t0 : float
+        When the fault starts (s); on the plant it acts from the first controller call at or
+        after t0.
+    t1 : float or None
+        When it ends (s); never if None.
+    """
+
+    rotor: int
+    efficiency: float
+    t0: float = 0.0
+    t1: float | None = None
+
+    def __post_init__(self) -> None:
+        if isinstance(self.rotor, bool) or self.rotor not in (1, 2, 3, 4):
+            raise ParameterError(f"rotor: expected 1, 2, 3 or 4, got {self.rotor!r}")
+        if not 0.0 <= float(self.efficiency) <= 1.0:
+            raise ParameterError(f"efficiency: expected a value in [0, 1], got {self.efficiency!r}")
+        if not np.isfinite(self.t0) or self.t0 < 0:
+            raise ParameterError(f"t0: expected a finite time >= 0, got {self.t0!r}")
+        if self.t1 is not None and not self.t1 > self.t0:
+            raise ParameterError(f"t1: must be after t0 = {self.t0}, got {self.t1!r}")
+
+    def active(self, t: float) -> bool:
+        """Whether the fault acts at time ``t``."""
+        return t >= self.t0 and (self.t1 is None or t < self.t1)
+
+
+def rotor_efficiency(faults: Sequence[MotorFault], t: float) -> np.ndarray:
+    """Fraction of its command each rotor delivers at time ``t`` under ``faults``, (4,)
+    (the product of the active faults' efficiencies of each rotor)."""
+    eff = np.ones(NU)
+    for f in faults:
+        if f.active(t):
+            eff[f.rotor - 1] *= f.efficiency
+    return eff
+
+
+__all__ = ["CommandDelay", "MotorFault", "delay_steps", "rotor_efficiency"]

@@ -271,6 +271,28 @@ def _largest_fraction(base: np.ndarray, part: np.ndarray, lo: float, hi: float) 
     return max(0.0, s)
 
 
+def prioritized_mix(M_inv: np.ndarray, U: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """Rotor commands in ``[lo, hi]`` for body inputs ``U`` giving up yaw, then roll/pitch.
+
+    ``M_inv`` maps ``U`` to rotor commands (the inverse of the mixing, possibly of a
+    vehicle with faulty rotors: :mod:`quadmpc.control.allocation`). The rule is that of
+    :meth:`Quadrotor.mix_prioritized`.
+    """
+    exact = M_inv @ U
+    if np.all(exact >= lo) and np.all(exact <= hi):
+        return exact
+    yaw = M_inv[:, 3] * U[3]
+    base = exact - yaw
+    alpha = _largest_fraction(base, yaw, lo, hi)
+    if alpha is None:
+        tilt = M_inv[:, 1:3] @ U[1:3]
+        beta = _largest_fraction(base - tilt, tilt, lo, hi)
+        w = base - tilt + (0.0 if beta is None else beta) * tilt
+    else:
+        w = base + alpha * yaw
+    return np.clip(w, lo, hi)
+
+
 class Quadrotor:
     """The nonlinear quadrotor plant for a given :class:`~quadmpc.params.QuadParams`.
 
@@ -346,21 +368,9 @@ class Quadrotor:
             Rotors whose command differs from the exact ``M⁻¹U``.
         """
         U = as_array(U, "U", (NU,))
-        exact = self.M_inv @ U
         lo, hi = self.params.w_min, self.params.w_max
-        if np.all(exact >= lo) and np.all(exact <= hi):
-            return exact, np.zeros(NU, dtype=bool)
-        yaw = self.M_inv[:, 3] * U[3]
-        base = exact - yaw
-        alpha = _largest_fraction(base, yaw, lo, hi)
-        if alpha is None:
-            tilt = self.M_inv[:, 1:3] @ U[1:3]
-            beta = _largest_fraction(base - tilt, tilt, lo, hi)
-            w = base - tilt + (0.0 if beta is None else beta) * tilt
-        else:
-            w = base + alpha * yaw
-        w_sat = np.clip(w, lo, hi)
-        return w_sat, np.abs(w_sat - exact) > 1e-12 * max(1.0, hi)
+        w_sat = prioritized_mix(self.M_inv, U, lo, hi)
+        return w_sat, np.abs(w_sat - self.M_inv @ U) > 1e-12 * max(1.0, hi)
 
     # -- model ----------------------------------------------------------------------------
     def _d(self, d: object | None) -> np.ndarray:
@@ -607,5 +617,6 @@ __all__ = [
     "Quadrotor",
     "mixing_matrix",
     "param_vector",
+    "prioritized_mix",
     "rotor_positions",
 ]

@@ -542,6 +542,28 @@ class LinearMPC:
         self._plan_age = 0
         self._unconstrained = False
 
+    def set_input_bounds(self, u_min: np.ndarray, u_max: np.ndarray) -> None:
+        """Replace the input bounds (3.2) of every step of the following solves.
+
+        For bounds that change from tick to tick (the rotor-feasible bounds of
+        :mod:`quadmpc.control.allocation`) without rebuilding the controller: the QP's
+        Hessian and rows do not depend on the simple input bounds, so only the bound vectors
+        the kernel reads change — the first-step bounds (intersected with the rate bounds
+        about ``u_prev``), the bounds of ``u_1 … u_{Nu-1}``, the clipping of the plan and the
+        fallback's clipping. They hold until the next call (:meth:`reset` keeps them).
+
+        Parameters
+        ----------
+        u_min, u_max : numpy.ndarray, shape (m,)
+            New bounds, ``u_min <= u_max``, no NaN (±inf: unbounded on that side).
+        """
+        lo, hi = _bounds(u_min, u_max, self.m, "u")
+        self.u_min, self.u_max = lo, hi
+        lohi = self._ws.lohi
+        nz = self.Nu * self.m
+        lohi[0, :nz] = np.tile(lo, self.Nu)
+        lohi[1, :nz] = np.tile(hi, self.Nu)
+
     def steady_state(self, r: object, d: object | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Steady-state target ``(x_s, u_s)`` holding the reference ``r`` under ``d``.
 

@@ -11,6 +11,15 @@
   input bounds; ``violation_rotor`` of the applied rotor commands beyond their limits;
 * ``effort_w_rms`` — RMS deviation of the rotor commands from hover;
   ``saturation_fraction`` — share of plant steps with a clipped rotor;
+* ``shortfall_rms_<input>``, ``shortfall_max_<input>`` — commanded (by the loops) minus
+  delivered (by the rotors, after any fault and motor lag) body inputs ``F, τx, τy, τz``:
+  RMS and largest absolute value (when the run logged its commanded inputs);
+* with plant rotor faults: ``detection_delay`` — seconds from the first fault's onset to
+  the controller knowing of it (told: 0; detected: the detector's delay; ``inf``: never),
+  ``false_detections`` — detections of a rotor not (yet) at fault; after a degraded
+  mode (yaw given up, position held): ``hold_time`` — how long the position was held
+  before landing or the end, ``hold_error_max`` — largest distance from it (m), and
+  ``hold_yaw_rate_max`` — largest |r| meanwhile (rad/s);
 * per loop: ``fallbacks_<loop>``, ``solves_<loop>``, ``solve_us_median_<loop>``,
   ``solve_us_p95_<loop>``, ``solve_us_max_<loop>``, ``slack_max_<loop>``;
 * ``disturbance_rmse_<channel>`` — error of the estimated disturbance accelerations;
@@ -24,7 +33,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from quadmpc.model import DISTURBANCE_NAMES, STATE_NAMES, Quadrotor
+from quadmpc.model import DISTURBANCE_NAMES, INPUT_NAMES, STATE_NAMES, Quadrotor
 
 if TYPE_CHECKING:
     from quadmpc.simulation.result import SimResult
@@ -96,6 +105,14 @@ def compute_metrics(result: SimResult) -> dict[str, Any]:
     m["effort_w_rms"] = float(np.sqrt(np.mean((result.w - w0) ** 2)))
     m["saturation_fraction"] = float(np.mean(np.any(result.saturated, axis=1)))
 
+    if result.U_cmd is not None:
+        short = result.U_cmd - result.U
+        for i, name in enumerate(INPUT_NAMES):
+            m[f"shortfall_rms_{name}"] = float(np.sqrt(np.mean(short[:, i] ** 2)))
+            m[f"shortfall_max_{name}"] = float(np.max(np.abs(short[:, i])))
+    if result.faults:
+        m.update(fault_metrics(result))
+
     for loop, log in result.loops.items():
         st = log["solve_time"] * 1e6
         m[f"solves_{loop}"] = int(st.size)
@@ -115,4 +132,38 @@ def compute_metrics(result: SimResult) -> dict[str, Any]:
     wall = result.timing.get("wall", math.nan)
     m["wall_time"] = float(wall)
     m["real_time_factor"] = float(m["duration"] / wall) if wall and wall > 0 else math.nan
+    return m
+
+
+def fault_metrics(result: SimResult) -> dict[str, float]:
+    """``detection_delay``, ``false_detections`` and, after a degraded mode, ``hold_time``,
+    ``hold_error_max``, ``hold_yaw_rate_max`` (see the module docstring)."""
+    first = min(result.faults, key=lambda f: f["t0"])
+    learned = [
+        e["t"]
+        for e in result.events
+        if e["kind"] in ("fault-known", "fault-detected")
+        and e.get("rotor") == first["rotor"]
+        and e["t"] >= first["t0"]
+    ]
+    wrong = [
+        e
+        for e in result.events
+        if e["kind"] == "fault-detected"
+        and not any(f["rotor"] == e.get("rotor") and e["t"] >= f["t0"] for f in result.faults)
+    ]
+    m = {
+        "detection_delay": float(learned[0] - first["t0"]) if learned else math.inf,
+        "false_detections": float(len(wrong)),
+    }
+    held = [e for e in result.events if e["kind"] in ("degraded", "hover-impossible")]
+    if held:
+        start = held[0]["t"]
+        ends = [e["t"] for e in result.events if e["kind"] == "landing" and e["t"] >= start]
+        end = ends[0] if ends else float(result.t[-1])
+        span = (result.t >= start) & (result.t <= end)
+        dist = np.linalg.norm(result.x[span, 0:3] - np.asarray(held[0]["position"]), axis=1)
+        m["hold_time"] = float(end - start)
+        m["hold_error_max"] = float(np.max(dist, initial=0.0))
+        m["hold_yaw_rate_max"] = float(np.max(np.abs(result.x[span, 11]), initial=0.0))
     return m

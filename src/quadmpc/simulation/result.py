@@ -62,6 +62,13 @@ class SimResult:
         Wall-clock seconds: ``wall`` (all of :func:`~quadmpc.simulate`), ``setup``
         (sampling the disturbances, resetting the controller), ``plant``, ``controller``,
         ``logging`` (the rest).
+    U_cmd : numpy.ndarray (n, 4) or None
+        Body inputs the controller's loops asked for from ``t[k]`` on (columns ``cmd_F``…;
+        None: not logged). ``U_cmd − U`` is what the rotors did not deliver.
+    events : list of dict
+        What the controller decided or learned (:class:`~quadmpc.control.base.ControllerEvent`).
+    faults : list of dict
+        The plant's rotor faults (:class:`~quadmpc.model.MotorFault` fields).
     """
 
     kind: ClassVar[str] = "quadrotor"
@@ -84,6 +91,9 @@ class SimResult:
     termination: Termination = Termination.COMPLETED
     message: str = ""
     timing: dict[str, float] = field(default_factory=dict)
+    U_cmd: np.ndarray | None = None
+    events: list[dict[str, Any]] = field(default_factory=list)
+    faults: list[dict[str, Any]] = field(default_factory=list)
 
     @cached_property
     def metrics(self) -> dict[str, Any]:
@@ -93,9 +103,11 @@ class SimResult:
         return compute_metrics(self)
 
     def _groups(self) -> tuple[tuple[tuple[str, ...], np.ndarray, str, tuple[str, ...]], ...]:
+        cmd = () if self.U_cmd is None else ((INPUT_NAMES, self.U_cmd, "cmd_", _INPUT_UNITS),)
         return (
             (STATE_NAMES, self.x, "", _STATE_UNITS),
             (INPUT_NAMES, self.U, "", _INPUT_UNITS),
+            *cmd,
             (ROTOR_NAMES, self.w, "", ("",) * 4),
             (ROTOR_NAMES, self.saturated, "sat_", ("",) * 4),
             (DISTURBANCE_NAMES, self.d_true, "d_", _DIST_UNITS),
@@ -151,6 +163,8 @@ class SimResult:
             "reference_kind": self.reference_kind,
             "loops": {name: info.to_dict() for name, info in self.loop_info.items()},
             "meta": dict(self.meta),
+            "events": list(self.events),
+            "faults": list(self.faults),
         }
 
     def figures(self) -> dict[str, Any]:
@@ -209,6 +223,9 @@ class SimResult:
             termination=Termination(status["termination"]),
             message=str(status["message"]),
             timing=dict(status.get("timing", {})),
+            U_cmd=_stack(series, INPUT_NAMES, "cmd_") if "cmd_F" in series else None,
+            events=list(info.get("events", [])),
+            faults=list(info.get("faults", [])),
         )
         result.__dict__["metrics"] = dict(status["metrics"])  # no recomputation
         return result

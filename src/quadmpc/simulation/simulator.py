@@ -12,10 +12,15 @@ before the run.
 
 A run that produces a non-finite state, leaves its :class:`Envelope`, or whose controller
 raises, stops with a :class:`~quadmpc.result.Termination` reason and keeps its partial log.
+A controller with a ``health`` attribute (:class:`~quadmpc.control.base.Health`) may give up
+its reference after a rotor fault: the envelope then measures the error from the position
+it holds, the run ends ``landed`` when it reports so, and a run it finished in a degraded
+mode ends ``degraded``, never ``completed``; its ``events`` go to the result.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -26,6 +31,7 @@ import numpy as np
 
 from quadmpc._validate import as_array, integer_multiple, positive
 from quadmpc.control import Controller
+from quadmpc.control.base import NOMINAL
 from quadmpc.errors import ParameterError
 from quadmpc.model import QuadParams, Quadrotor
 from quadmpc.references import ReferenceLike
@@ -194,6 +200,7 @@ def simulate(
     else:
         x[0] = as_array(x0, "x0", (12,))
     U = np.zeros((n, 4))
+    U_cmd = np.zeros((n, 4))
     w = np.zeros((n, 4))
     rotors = np.empty((n, 4))  # what each rotor delivers (its state), before any fault
     rotors[0] = plant.start(dt)
@@ -203,6 +210,7 @@ def simulate(
     setup = time.perf_counter() - wall0
 
     termination, message = Termination.COMPLETED, ""
+    degraded = ""  # why the controller last left nominal flight
     t_plant = t_ctrl = 0.0
     report_every = max(1, n_steps // per_tick // 100)
     last = filled = 0  # index of the last valid state; rows with a command logged
@@ -212,14 +220,21 @@ def simulate(
             try:
                 measured = x[k] if sampler is None else sampler.measure(k, x)
                 cmd = controller.update(k * dt, measured, reference)
+                health = getattr(controller, "health", NOMINAL)
             except Exception as exc:  # any controller failure ends the run cleanly
                 termination = Termination.CONTROLLER_ERROR
                 message = f"controller raised at t = {k * dt:.3f} s: {type(exc).__name__}: {exc}"
                 break
             c1 = time.perf_counter()
+            if health.mode != "nominal":
+                degraded = health.reason or health.mode
+                if health.mode == "landed":
+                    termination, message = Termination.LANDED, degraded
+                    break
             steps = min(per_tick, n_steps - k)
             filled = k + steps  # rows [k, filled) carry this command
             w[k:filled] = cmd.w
+            U_cmd[k:filled] = cmd.U if cmd.demand is None else cmd.demand
             sat[k:filled] = cmd.saturated
             d_est[k:filled] = controller.disturbance_estimate
             p0 = time.perf_counter()
@@ -242,7 +257,8 @@ def simulate(
                 termination = Termination.NON_FINITE
                 message = f"non-finite plant state at t = {(last + 1) * dt:.3f} s"
                 break
-            reason = envelope.check(x[last], last * dt, ref_calls[j], error_limit)
+            aim = ref_calls[j] if health.target is None else health.target
+            reason = envelope.check(x[last], last * dt, aim, error_limit)
             if reason is not None:
                 termination, message = Termination.DIVERGED, reason
                 break
@@ -253,8 +269,10 @@ def simulate(
         message = f"interrupted at t = {last * dt:.3f} s"
     # The last state (no command acted on it, or the step that failed from it) repeats the
     # row before it; with no command at all the inputs stay zero.
+    if termination is Termination.COMPLETED and degraded:
+        termination, message = Termination.DEGRADED, degraded
     if last > 0:
-        for arr in (U, w, sat, d_est):
+        for arr in (U, U_cmd, w, sat, d_est):
             arr[last] = arr[last - 1]
     elif filled == 0:
         d_est[0] = np.nan
@@ -268,6 +286,7 @@ def simulate(
         t=t[keep],
         x=x[keep],
         U=U[keep],
+        U_cmd=U_cmd[keep],
         w=w[keep],
         saturated=sat[keep],
         d_true=d_true[keep],
@@ -281,6 +300,8 @@ def simulate(
         meta=dict(meta or {}),
         termination=termination,
         message=message or "completed",
+        events=[e.to_dict() for e in getattr(controller, "events", ())],
+        faults=[dataclasses.asdict(f) for f in plant.faults],
         timing={
             "wall": wall,
             "plant": t_plant,
