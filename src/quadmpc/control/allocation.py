@@ -23,8 +23,7 @@ free (they get what is left). A level of one channel gets the exact range of tha
 over the slice of ``𝒫``; a level of several gets the largest box ``c ± s·a`` around its
 centre ``c`` (the hover trim: zero torque) with the shape ``a`` of the channels' full
 ranges, so that any combination the loops choose inside it is deliverable. The ranges are
-small linear
-programs, solved exactly by enumerating the basic solutions of the rotor box
+small linear programs, solved exactly by enumerating the basic solutions of the rotor box
 (:class:`SliceRange`: a precomputed affine map and a feasibility test per tick).
 
 It also maps body inputs to rotor commands — the thesis' clipping, the priority mixer of

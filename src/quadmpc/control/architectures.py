@@ -136,7 +136,9 @@ class QuadController(ABC):
         self.rotors.advance(t)
         self.estimator.update(t, x, self.rotors.U)
         if self.faults:
-            self.faults.update(t, x)
+            shift = self.faults.update(t, x)
+            if shift is not None:
+                self.estimator.shift_input(shift)
             reference = self.faults.reference(reference)
         x = self.estimator.state(x)
         for name in self.outer_names:

@@ -80,6 +80,9 @@ class NoEstimator:
     def update(self, t: float, x: np.ndarray, U: np.ndarray) -> None:
         """Nothing to update."""
 
+    def shift_input(self, dU: np.ndarray) -> None:
+        """Nothing to shift."""
+
     def loop_disturbance(self, loop: MPCLoop, x: np.ndarray, u_prev: np.ndarray) -> np.ndarray:
         """The loop model's known affine term."""
         return loop.model.cd
@@ -117,12 +120,13 @@ class ChannelEstimator:
         members = []
         meas: list[int] = []
         states: list[int] = []
-        known = []
+        known, gains = [], []
         for c in self.channels:
             position, rate, _, _ = _CHANNELS[c]
             model = subsystem(quad, c, Ts)  # the channel's own double integrator
             b, drag = model.B[1, 0], -model.A[1, 1]
             known.append(model.c[1])  # acceleration the loop model already has
+            gains.append(b)
             if cfg.kind == "eso":
                 fed = [position] if cfg.eso.measure == "position" else [rate]
                 channel = ChannelModel(b, cfg.eso.channel_bandwidth(c), drag, cfg.eso.measure)
@@ -140,6 +144,11 @@ class ChannelEstimator:
         self._f_index = self._bank.disturbance_index
         self._acc = [DISTURBANCE_NAMES.index(_CHANNELS[c][2]) for c in self.channels]
         self._known = np.array(known)
+        # channels driven by a body input: their index in the bank and in [F, τx, τy, τz]
+        driven = [k for k, c in enumerate(self.channels) if c in _BODY_INPUT]
+        self._driven = np.array(driven, dtype=int)
+        self._driven_u = np.array([_BODY_INPUT[self.channels[k]] for k in driven], dtype=int)
+        self._driven_b = np.array(gains)[self._driven] if driven else np.zeros(0)
         self._use_state = cfg.use_state
         self.accel = np.full(6, np.nan)
         self._accel0 = np.zeros(6)
@@ -184,6 +193,19 @@ class ChannelEstimator:
             return
         est = self._bank.update_unchecked(y, u)
         self.accel[self._acc] = est[self._f_index] - self._known
+        self._accel0[self._acc] = self.accel[self._acc]
+
+    def shift_input(self, dU: np.ndarray) -> None:
+        """The input the observers are told the rotors deliver changes by ``dU`` (4,)
+        while the plant does not (a rotor fault the observers had absorbed is now known):
+        move each body-input channel's ``f̂`` by ``−b·dU`` so that the estimated total
+        acceleration ``b·u + f̂`` stays the same (bumpless reconfiguration)."""
+        if not self._driven.size:
+            return
+        x_hat = self._bank.estimate.copy()
+        x_hat[self._f_index[self._driven]] -= self._driven_b * dU[self._driven_u]
+        self._bank.reset(x_hat)
+        self.accel[self._acc] = x_hat[self._f_index] - self._known
         self._accel0[self._acc] = self.accel[self._acc]
 
     def state(self, x: np.ndarray) -> np.ndarray:
@@ -250,6 +272,10 @@ class LuenbergerEstimator:
 
     def update(self, t: float, x: np.ndarray, U: np.ndarray) -> None:
         """Observers run inside their loop's tick (:meth:`loop_disturbance`)."""
+
+    def shift_input(self, dU: np.ndarray) -> None:
+        """Not shifted: the loop observers are fed the loops' own inputs, and their
+        disturbance estimates unwind a fault's reconfiguration at their poles."""
 
     def state(self, x: np.ndarray) -> np.ndarray:
         """The measured state (the loop observers' state estimates are not fed back)."""

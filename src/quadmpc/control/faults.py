@@ -47,13 +47,16 @@ class FaultDetector:
     Four first-order ESOs (:class:`~quadmpc.estimation.ChannelModel` fed the velocity, as
     in Chapter 4, eqs. 4.24–4.27 of the thesis, with bandwidth ``bandwidth``) estimate the
     accelerations of the vertical speed and the three body rates that the input the rotors
-    should deliver — with the vehicle's *healthy* mixing ``M`` — does not explain. Times
+    should deliver — with the vehicle's *healthy* mixing ``M`` — and the rigid body's own
+    coupling (Euler's ``(Iy − Iz)·q·r`` terms, 2.10–2.14: a yaw-spinning vehicle has large
+    ones) do not explain. Times
     ``m, Ix, Iy, Iz`` it is a body-input residual ``r``; a slow baseline of it (time
     constant ``baseline``, frozen while a fault is suspected) takes out wind and model
     error. A loss ``δ_i`` of rotor ``i`` at command ``w_i`` changes the delivered inputs by
     ``−δ_i·w_i·M[:, i]``; for each rotor the least-squares ``δ_i`` of ``r − baseline`` along
     that signature is computed in inputs scaled by their ranges, and the rotor whose
-    signature explains the residual best is isolated when its ``δ`` exceeds ``threshold``,
+    signature explains the residual best is isolated — from ``baseline`` seconds after the
+    start on, while the baseline first learns the residual — when its ``δ`` exceeds ``threshold``,
     leaves at most ``fit`` of the residual unexplained, and does so for ``confirm``
     seconds. Afterwards it keeps estimating and reports again when the loss changes by more
     than half the threshold.
@@ -72,6 +75,7 @@ class FaultDetector:
         self.settings = settings
         self._M = quad.M
         self._scale = np.array([p.mass, p.Ix, p.Iy, p.Iz])
+        self._gyro = np.array([p.Iy - p.Iz, p.Iz - p.Ix, p.Ix - p.Iy])  # Euler's terms (2.10–2.14)
         self._bank = eso_bank(
             [ChannelModel(1.0 / s, settings.bandwidth, 0.0, "velocity") for s in self._scale],
             settings.Ts,
@@ -95,6 +99,7 @@ class FaultDetector:
         self._alpha = 1.0 - math.exp(-self.settings.Ts / self.settings.baseline)
         self._candidate: int | None = None
         self._since = t0
+        self._armed = t0 + self.settings.baseline  # the baseline learns the wind first
         self.loss = np.zeros(4)  # the losses reported so far
 
     def update(self, t: float, x: np.ndarray, w: np.ndarray) -> tuple[int, float] | None:
@@ -102,9 +107,9 @@ class FaultDetector:
         ``w``; return ``(rotor index, efficiency)`` when it isolates a new loss."""
         if not self.schedule.due(t):
             return None
-        U = self._M @ w
-        u = U.copy()
+        u = self._M @ w
         u[0] *= math.cos(x[6]) * math.cos(x[7])  # the vertical part of the thrust
+        u[1:] += self._gyro * x[[10, 11, 9]] * x[[11, 9, 10]]  # (Iy−Iz)qr, (Iz−Ix)rp, (Ix−Iy)pq
         y = x[self._meas]
         if not math.isfinite(y.sum() + u.sum()):
             return None
@@ -122,6 +127,9 @@ class FaultDetector:
         s = self.settings
         change = delta[i] - self.loss[i]
         quiet = total <= (0.25 * s.threshold) ** 2 * norms.max()
+        if t < self._armed:
+            self._base += self._alpha * r
+            return None
         if quiet and not self.loss.any():
             self._base += self._alpha * r  # track slow disturbances while nothing is amiss
         explained = resid[i] <= s.fit**2 * total
@@ -194,8 +202,18 @@ class FaultManager:
         self._allocation.set_efficiency(efficiency)
         self._rotors.set_mixing(self._allocation.M)
 
-    def update(self, t: float, x: np.ndarray) -> None:
-        """Learn of faults due at ``t`` (known or detected), reconfigure, run the modes."""
+    def update(self, t: float, x: np.ndarray) -> np.ndarray | None:
+        """Learn of faults due at ``t`` (known or detected), reconfigure, run the modes.
+
+        Returns
+        -------
+        numpy.ndarray (4,) or None
+            For a detected fault, the change of the body inputs the rotors are now modelled
+            to deliver — the estimators had absorbed it as a disturbance and must shift
+            their estimates by it
+            (:meth:`~quadmpc.control.estimators.ChannelEstimator.shift_input`); None otherwise
+            (a known fault is learned at its onset, before any is absorbed).
+        """
         eff = self._efficiency.copy()
         news: list[tuple[str, int]] = []
         if self.settings.known:
@@ -208,9 +226,15 @@ class FaultManager:
             if found is not None and found[1] != eff[found[0]]:
                 eff[found[0]] = found[1]
                 news.append(("fault-detected", found[0]))
+        shift = None
         if news:
+            M_old = self._allocation.M
             self._efficiency = eff
             self._apply(eff)
+            found_idx = [i for kind, i in news if kind == "fault-detected"]
+            if found_idx:
+                dM = self._allocation.M[:, found_idx] - M_old[:, found_idx]
+                shift = dM @ self._rotors.w[found_idx]
             for kind, i in news:
                 how = "told" if kind == "fault-known" else "detected"
                 self.events.append(
@@ -221,6 +245,7 @@ class FaultManager:
                 )  # fmt: skip
             self._check_hover(t, x)
         self._modes(t, x)
+        return shift
 
     def _check_hover(self, t: float, x: np.ndarray) -> None:
         check = self._allocation.hover_check()
@@ -231,7 +256,7 @@ class FaultManager:
         kind = "degraded" if check.yaw_free else "hover-impossible"
         self._set_target(hold, t)
         self._mode, self._reason = "degraded", check.reason
-        self.events.append(ControllerEvent(t, kind, check.reason, position=tuple(hold)))
+        self.events.append(ControllerEvent(t, kind, check.reason, position=tuple(map(float, hold))))
 
     def _set_target(self, hold: np.ndarray, t: float) -> None:
         """Hold ``hold``; with ``on_loss: land`` descend from ``hold_time`` after ``t``."""

@@ -408,9 +408,9 @@ class DetectorSettings:
 
     Ts: float = 0.01
     bandwidth: float = 25.0
-    threshold: float = 0.1
+    threshold: float = 0.2
     fit: float = 0.35
-    confirm: float = 0.1
+    confirm: float = 0.3
     baseline: float = 5.0
 
     def __post_init__(self) -> None:

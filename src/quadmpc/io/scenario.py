@@ -458,11 +458,11 @@ class DetectorConfig(_Model):
     Ts: PosFloat = 0.01
     bandwidth: PosFloat = 25.0
     """Bandwidth (rad/s) of its ESOs on the vertical speed and body rates."""
-    threshold: Annotated[float, Field(gt=0, lt=1)] = 0.1
+    threshold: Annotated[float, Field(gt=0, lt=1)] = 0.2
     """Smallest loss of effectiveness it reports."""
     fit: Annotated[float, Field(gt=0, lt=1)] = 0.35
     """Largest unexplained share of the residual."""
-    confirm: PosFloat = 0.1
+    confirm: PosFloat = 0.3
     """How long (s) an isolation must persist."""
     baseline: PosFloat = 5.0
     """Time constant (s) of the residual's slow baseline."""
@@ -566,6 +566,11 @@ class ControllerConfig(_Model):
 
     @model_validator(mode="after")
     def _check(self) -> ControllerConfig:
+        if self.architecture == "cascade" and self.faults.knowledge != "unknown":
+            raise ValueError(
+                f"faults.knowledge: {self.faults.knowledge!r} is for the siso architecture "
+                "(the cascade's inner MPC commands the rotors directly)"
+            )
         try:
             self.settings()
         except ParameterError as exc:

@@ -1,0 +1,149 @@
+"""Rotor-feasible input bounds and rotor-fault handling in closed loop (issue 11's
+acceptance): the thesis' Fig. 3.9 step with the bounds the rotors deliver together, and
+rotor faults known, unknown or detected, with degraded modes that are never a success."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from quadmpc import load_scenario, simulate_scenario
+from quadmpc.errors import ConfigError
+from quadmpc.result import Termination
+
+ROTOR = {"controller.input_bounds": "rotor"}
+#: The thesis vehicle hovering 1 m up, ESOs on all six axes (the Fig. 4.13 observer).
+HOVER = {
+    "duration": 12.0,
+    "reference": {"kind": "step", "start": [0, 0, 1], "target": [0, 0, 1], "time": 1.0},
+    "controller.estimator.channels": ["x", "y", "z", "phi", "theta", "psi"],
+    "disturbances": [],
+    **ROTOR,
+}
+
+
+def _fly(name, **over):
+    return simulate_scenario(load_scenario(name, over))
+
+
+def _delivered_equals_planned_off_bounds(res) -> float:
+    """Largest |planned − delivered| body input over the steps with no rotor at a bound."""
+    p = res.params
+    free = ~np.any((res.w <= p.w_min + 1e-12) | (res.w >= p.w_max - 1e-12), axis=1)
+    assert free.mean() > 0.9
+    scale = np.array([4 * p.kf, p.kf * p.arm_length, p.kf * p.arm_length, 2 * p.km])
+    return float(np.max(np.abs(res.U_cmd - res.U)[free] / scale))
+
+
+@pytest.fixture(scope="module")
+def step_runs():
+    return {
+        "fixed": _fly("thesis-fig-3.9"),
+        "rotor": _fly("thesis-fig-3.9", **ROTOR),
+        "z-alone": _fly("thesis-fig-3.9", **ROTOR, **{"reference.target": [0, 0, 1]}),
+    }
+
+
+def test_fixed_boxes_plan_what_the_rotors_do_not_deliver(step_runs):
+    m = step_runs["fixed"].metrics
+    assert m["saturation_fraction"] > 0.03  # the issue's 5.5 %
+    assert m["shortfall_max_F"] > 10.0 and m["shortfall_max_tau_x"] > 1.0
+
+
+def test_rotor_bounds_plan_only_what_the_rotors_deliver(step_runs):
+    res = step_runs["rotor"]
+    m = res.metrics
+    assert res.termination is Termination.COMPLETED
+    assert m["saturation_fraction"] < 0.005
+    assert _delivered_equals_planned_off_bounds(res) < 1e-6
+    fixed = step_runs["fixed"].metrics
+    for ax in ("x", "y"):
+        assert abs(m[f"overshoot_pct_{ax}"] - fixed[f"overshoot_pct_{ax}"]) <= 1.0
+        assert abs(m[f"settling_time_{ax}"] - fixed[f"settling_time_{ax}"]) <= 0.5
+    # z: the thesis' boxes clipped the climb's thrust (damping the step); with the rotor
+    # bounds the climb is the z loop's own, as flown alone
+    alone = step_runs["z-alone"].metrics
+    assert abs(m["overshoot_pct_z"] - alone["overshoot_pct_z"]) <= 0.5
+    assert abs(m["settling_time_z"] - alone["settling_time_z"]) <= 0.1
+
+
+def test_fault_tolerance_needs_the_controller_to_know(tmp_path):
+    """Thesis vehicle, rotor 1 at 75 %: told, the reconfigured controller holds hover with
+    full attitude; detected, it is isolated within 0.5 s; untold, the ESOs absorb it."""
+    fault = {"faults": [{"rotor": 1, "efficiency": 0.75, "t0": 6.0}]}
+    runs = {
+        k: _fly("thesis-fig-4.13-all-axes", **HOVER, **fault, **{"controller.faults.knowledge": k})
+        for k in ("known", "detected", "unknown")
+    }
+    for res in runs.values():
+        assert res.termination is Termination.COMPLETED, res.message
+    known, detected, unknown = (runs[k].metrics for k in ("known", "detected", "unknown"))
+    assert known["detection_delay"] == 0.0
+    assert 0.0 < detected["detection_delay"] <= 0.5 and detected["false_detections"] == 0
+    assert unknown["detection_delay"] == np.inf
+    ev = [e for e in runs["detected"].events if e["kind"] == "fault-detected"]
+    assert ev[0]["rotor"] == 1 and abs(ev[0]["efficiency"] - 0.75) < 0.05
+    assert known["max_error_x"] < 0.01 < unknown["max_error_x"]
+    # the unknown fault costs the rotors' clipping; the reconfigured ones plan around it
+    assert known["shortfall_max_F"] < 1e-6 < unknown["shortfall_max_F"]
+
+
+def test_no_false_detection_in_wind():
+    res = _fly(
+        "thesis-fig-4.13-all-axes",
+        **{**HOVER, "disturbances": [{"kind": "random-wind"}]},
+        **{"controller.faults.knowledge": "detected"},
+    )
+    assert res.termination is Termination.COMPLETED
+    assert not res.events and "detection_delay" not in res.metrics
+
+
+def test_losing_yaw_is_degraded_never_completed():
+    """Rotor 1 at 50 %: the thesis vehicle ('+', hover at w = 0.7) can hover only with a
+    yaw torque of at least 8.8 N·m; the controller gives yaw up and holds its position."""
+    res = _fly(
+        "thesis-fig-4.13-all-axes",
+        **HOVER,
+        faults=[{"rotor": 1, "efficiency": 0.5, "t0": 6.0}],
+        **{"controller.faults.knowledge": "known", "controller.faults.on_loss": "hold"},
+    )
+    assert res.termination is Termination.DEGRADED and "yaw" in res.message
+    m = res.metrics
+    assert m["hold_time"] >= 5.0 and m["hold_error_max"] < 1.0
+    assert m["hold_yaw_rate_max"] > 1.0  # the heading spins
+    assert [e["kind"] for e in res.events] == ["fault-known", "degraded"]
+
+
+def test_total_loss_of_a_rotor_is_never_a_success():
+    """Rotor 1 lost: on the thesis vehicle hover itself is impossible (2·28 N of thrust
+    left on the other axis against 78.4 N of weight)."""
+    res = _fly(
+        "thesis-fig-4.13-all-axes",
+        **HOVER,
+        faults=[{"rotor": 1, "efficiency": 0.0, "t0": 6.0}],
+        **{"controller.faults.knowledge": "known"},
+    )
+    assert res.termination not in (Termination.COMPLETED,)
+    assert res.events[1]["kind"] == "hover-impossible"
+
+
+@pytest.mark.parametrize(
+    ("override", "fragment"),
+    [
+        ({"controller.allocation.priority": [["F"], ["tau_x"]]}, "priority"),
+        ({"controller.allocation.priority": [["F", "thrust"]]}, "controller.allocation.priority"),
+        ({"controller.allocation.weights": {"F": -1}}, "controller.allocation.weights.F"),
+        ({"controller.faults.knowledge": "guessed"}, "controller.faults.knowledge"),
+        ({"controller.faults.detector.threshold": 2}, "controller.faults.detector.threshold"),
+        ({"controller.input_bounds": "soft"}, "controller.input_bounds"),
+        (
+            {"controller.architecture": "cascade", "controller.faults.knowledge": "known"},
+            "siso",
+        ),
+    ],
+)
+def test_bad_allocation_and_fault_settings_name_the_field(override, fragment):
+    with pytest.raises(ConfigError) as err:
+        load_scenario("thesis-fig-4.13", override)
+    assert fragment in str(err.value)
+    assert len(str(err.value).splitlines()) == 1
