@@ -172,3 +172,28 @@ def test_bad_allocation_settings_are_refused(names, reg):
         assert not good or not (np.isfinite(reg) and reg > 0)
     else:
         assert good and np.isfinite(reg) and reg > 0
+
+
+def test_new_input_bounds_act_like_a_controller_built_with_them():
+    """``LinearMPC.set_input_bounds`` (the per-tick rotor bounds) gives the plans of a
+    controller constructed with those bounds, with rate bounds and warm starts."""
+    from quadmpc.mpc import LinearMPC
+
+    A = np.array([[1.0, 0.1], [0.0, 1.0]])
+    B = np.array([[0.005], [0.1]])
+    C = np.array([[1.0, 0.0]])
+    common = dict(Q=np.eye(1) * 10, R=np.eye(1) * 0.1, du_min=[-0.4], du_max=[0.4])
+    moved = LinearMPC(A, B, C, 10, u_min=[-5.0], u_max=[5.0], **common)
+    rng = np.random.default_rng(2)
+    x, u = np.zeros(2), np.zeros(1)
+    for k in range(40):
+        lo = rng.uniform(-2.0, -0.2, 1)
+        hi = rng.uniform(0.2, 2.0, 1)
+        moved.set_input_bounds(lo, hi)
+        fresh = LinearMPC(A, B, C, 10, u_min=lo, u_max=hi, **common)
+        r = np.array([1.0 if k < 20 else -1.0])
+        got, want = moved.solve(x, r, u_prev=u), fresh.solve(x, r, u_prev=u)
+        np.testing.assert_allclose(got.u, want.u, atol=1e-8)
+        assert lo - 1e-12 <= got.u[0, 0] <= hi + 1e-12
+        u = got.u[0]
+        x = A @ x + B @ u
