@@ -11,6 +11,15 @@
   input bounds; ``violation_rotor`` of the applied rotor commands beyond their limits;
 * ``effort_w_rms`` — RMS deviation of the rotor commands from hover;
   ``saturation_fraction`` — share of plant steps with a clipped rotor;
+* ``shortfall_rms_<input>``, ``shortfall_max_<input>`` — commanded (by the loops) minus
+  delivered (by the rotors, after any fault and motor lag) body inputs ``F, τx, τy, τz``:
+  RMS and largest absolute value (when the run logged its commanded inputs);
+* with plant rotor faults: ``detection_delay`` — seconds from the first fault's onset to
+  the controller knowing of it (told: 0; detected: the detector's delay; ``inf``: never),
+  ``false_detections`` — detections of a rotor not (yet) at fault; after a degraded
+  mode (yaw given up, position held): ``hold_time`` — how long the position was held
+  before landing or the end, ``hold_error_max`` — largest distance from it (m), and
+  ``hold_yaw_rate_max`` — largest |r| meanwhile (rad/s);
 * per loop: ``fallbacks_<loop>``, ``solves_<loop>``, ``solve_us_median_<loop>``,
   ``solve_us_p95_<loop>``, ``solve_us_max_<loop>``, ``slack_max_<loop>``;
   ``solve_us_median``, ``solve_us_p95`` — of the controller's compute time per control
@@ -28,7 +37,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from quadmpc.model import DISTURBANCE_NAMES, STATE_NAMES, QuadParams, Quadrotor
+from quadmpc.model import DISTURBANCE_NAMES, INPUT_NAMES, STATE_NAMES, QuadParams, Quadrotor
 
 if TYPE_CHECKING:
     from quadmpc.simulation.result import SimResult
@@ -124,7 +133,7 @@ class PlantRateMetrics:
     """
 
     #: The arguments of :meth:`add`, in order: :class:`~quadmpc.simulation.SimResult` fields.
-    FIELDS = ("x", "ref_pos", "ref_yaw", "w", "saturated", "d_true", "d_est")
+    FIELDS = ("x", "ref_pos", "ref_yaw", "w", "saturated", "d_true", "d_est", "U", "U_cmd")
 
     def __init__(self, params: QuadParams, loop_info: Mapping[str, Any], *, step: bool) -> None:
         self._params = params
@@ -145,6 +154,7 @@ class PlantRateMetrics:
         self._saturated = 0
         self._dist_sq = np.zeros(len(DISTURBANCE_NAMES))
         self._dist_finite = np.ones(len(DISTURBANCE_NAMES), dtype=bool)
+        self._short_sq, self._short_peak, self._short_n = np.zeros(4), np.zeros(4), 0
 
     def add(
         self,
@@ -156,8 +166,11 @@ class PlantRateMetrics:
         saturated: np.ndarray,
         d_true: np.ndarray,
         d_est: np.ndarray,
+        U: np.ndarray,
+        U_cmd: np.ndarray | None,
     ) -> None:
-        """The next plant steps (arrays as in :class:`~quadmpc.simulation.SimResult`)."""
+        """The next plant steps (arrays as in :class:`~quadmpc.simulation.SimResult`;
+        ``U_cmd`` None when the loops' demands were not logged)."""
         if t.size == 0:
             return
         self._n += t.size
@@ -180,6 +193,11 @@ class PlantRateMetrics:
         self._saturated += int(np.count_nonzero(np.any(saturated, axis=1)))
         self._dist_finite &= np.all(np.isfinite(d_est), axis=0)
         self._dist_sq += np.sum((d_est - d_true) ** 2, axis=0)
+        if U_cmd is not None:
+            short = U_cmd - U
+            self._short_sq += np.sum(short**2, axis=0)
+            np.maximum(self._short_peak, np.max(np.abs(short), axis=0), out=self._short_peak)
+            self._short_n += t.size
 
     def metrics(self) -> dict[str, Any]:
         """The duration, tracking, state-bound, rotor, effort and disturbance-estimate
@@ -206,6 +224,10 @@ class PlantRateMetrics:
         for i, ch in enumerate(DISTURBANCE_NAMES):
             if self._dist_finite[i]:
                 m[f"disturbance_rmse_{ch}"] = float(np.sqrt(self._dist_sq[i] / n))
+        if self._short_n:
+            for i, name in enumerate(INPUT_NAMES):
+                m[f"shortfall_rms_{name}"] = float(np.sqrt(self._short_sq[i] / self._short_n))
+                m[f"shortfall_max_{name}"] = float(self._short_peak[i])
         return m
 
 
@@ -247,6 +269,8 @@ def compute_metrics(result: SimResult) -> dict[str, Any]:
                 lo, hi = info.bounds[name]
                 v = commanded[:, j]
                 m[f"violation_{loop}_{name}"] = float(max(0.0, np.max(v - hi), np.max(lo - v)))
+    if result.faults:
+        m.update(fault_metrics(result))
     for loop, log in result.loops.items():
         st = log["solve_time"] * 1e6
         m[f"solves_{loop}"] = int(st.size)
@@ -270,3 +294,37 @@ def compute_metrics(result: SimResult) -> dict[str, Any]:
 
 def _ratio(simulated: float, wall: float) -> float:
     return float(simulated / wall) if wall > 0 else math.nan
+
+
+def fault_metrics(result: SimResult) -> dict[str, float]:
+    """``detection_delay``, ``false_detections`` and, after a degraded mode, ``hold_time``,
+    ``hold_error_max``, ``hold_yaw_rate_max`` (see the module docstring)."""
+    first = min(result.faults, key=lambda f: f["t0"])
+    learned = [
+        e["t"]
+        for e in result.events
+        if e["kind"] in ("fault-known", "fault-detected")
+        and e.get("rotor") == first["rotor"]
+        and e["t"] >= first["t0"]
+    ]
+    wrong = [
+        e
+        for e in result.events
+        if e["kind"] == "fault-detected"
+        and not any(f["rotor"] == e.get("rotor") and e["t"] >= f["t0"] for f in result.faults)
+    ]
+    m = {
+        "detection_delay": float(learned[0] - first["t0"]) if learned else math.inf,
+        "false_detections": float(len(wrong)),
+    }
+    held = [e for e in result.events if e["kind"] in ("degraded", "hover-impossible")]
+    if held:
+        start = held[0]["t"]
+        ends = [e["t"] for e in result.events if e["kind"] == "landing" and e["t"] >= start]
+        end = ends[0] if ends else float(result.t[-1])
+        span = (result.t >= start) & (result.t <= end)
+        dist = np.linalg.norm(result.x[span, 0:3] - np.asarray(held[0]["position"]), axis=1)
+        m["hold_time"] = float(end - start)
+        m["hold_error_max"] = float(np.max(dist, initial=0.0))
+        m["hold_yaw_rate_max"] = float(np.max(np.abs(result.x[span, 11]), initial=0.0))
+    return m

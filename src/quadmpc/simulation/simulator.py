@@ -12,10 +12,15 @@ before the run.
 
 A run that produces a non-finite state, leaves its :class:`Envelope`, or whose controller
 raises, stops with a :class:`~quadmpc.result.Termination` reason and keeps its partial log.
+A controller with a ``health`` attribute (:class:`~quadmpc.control.base.Health`) may give up
+its reference after a rotor fault: the envelope then measures the error from the position
+it holds, the run ends ``landed`` when it reports so, and a run it finished in a degraded
+mode ends ``degraded``, never ``completed``; its ``events`` go to the result.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -27,6 +32,7 @@ import numpy as np
 from quadmpc._threads import one_blas_thread
 from quadmpc._validate import as_array, integer_multiple, positive
 from quadmpc.control import Controller
+from quadmpc.control.base import NOMINAL
 from quadmpc.errors import ParameterError
 from quadmpc.model import QuadParams, Quadrotor
 from quadmpc.references import ReferenceLike
@@ -114,7 +120,9 @@ class _Log:
     arrays are sized for the whole run at the log rate up front.
     """
 
-    _FIELDS = (("x", 12), ("U", 4), ("w", 4), ("d_true", 6), ("d_est", 6), ("ref_pos", 3))
+    _FIELDS = (
+        ("x", 12), ("U", 4), ("U_cmd", 4), ("w", 4), ("d_true", 6), ("d_est", 6), ("ref_pos", 3)
+    )
 
     def __init__(self, n_steps: int, every: int, dtype: np.dtype) -> None:
         rows = n_steps // every + 2
@@ -324,6 +332,7 @@ def _simulate(
     else:
         x[0] = as_array(x0, "x0", (12,))
     U = np.zeros((rows, 4))
+    U_cmd = np.zeros((rows, 4))  # the body inputs the loops asked for
     w = np.zeros((rows, 4))
     rotors = np.empty((rows, 4))  # what each rotor delivers (its state), before any fault
     rotors[0] = plant.start(dt)
@@ -331,7 +340,7 @@ def _simulate(
     d_est = np.empty((rows, 6))
     d_true = np.empty((rows, 6))
     feed.fill(d_true, 0)
-    window = (x, U, w, rotors, sat, d_est)
+    window = (x, U, U_cmd, w, rotors, sat, d_est)
     base = flushed = 0  # first plant step in the window; first step not yet flushed
 
     def flush(stop: int, *, last: bool = False) -> None:
@@ -345,6 +354,7 @@ def _simulate(
         full = {
             "x": x[part],
             "U": U[part],
+            "U_cmd": U_cmd[part],
             "w": w[part],
             "saturated": sat[part],
             "d_true": d_true[part],
@@ -360,6 +370,7 @@ def _simulate(
     setup = time.perf_counter() - wall0
 
     termination, message = Termination.COMPLETED, ""
+    degraded = ""  # why the controller last left nominal flight
     t_plant = t_ctrl = first = 0.0
     steady0 = math.nan  # when the ticks after the first began
     report_every = max(1, n_steps // per_tick // 100)
@@ -379,14 +390,21 @@ def _simulate(
             try:
                 measured = x[i] if sampler is None else sampler.measure(k, x, base)
                 cmd = controller.update(k * dt, measured, reference)
+                health = getattr(controller, "health", NOMINAL)
             except Exception as exc:  # any controller failure ends the run cleanly
                 termination = Termination.CONTROLLER_ERROR
                 message = f"controller raised at t = {k * dt:.3f} s: {type(exc).__name__}: {exc}"
                 break
             c1 = time.perf_counter()
+            if health.mode != "nominal":
+                degraded = health.reason or health.mode
+                if health.mode == "landed":
+                    termination, message = Termination.LANDED, degraded
+                    break
             steps = min(per_tick, n_steps - k)
             filled = k + steps  # steps [k, filled) carry this command
             w[i : i + steps] = cmd.w
+            U_cmd[i : i + steps] = cmd.U if cmd.demand is None else cmd.demand
             sat[i : i + steps] = cmd.saturated
             d_est[i : i + steps] = controller.disturbance_estimate
             p0 = time.perf_counter()
@@ -412,7 +430,8 @@ def _simulate(
                 termination = Termination.NON_FINITE
                 message = f"non-finite plant state at t = {(last + 1) * dt:.3f} s"
                 break
-            reason = envelope.check(x[last - base], last * dt, ref_calls[j], error_limit)
+            aim = ref_calls[j] if health.target is None else health.target
+            reason = envelope.check(x[last - base], last * dt, aim, error_limit)
             if reason is not None:
                 termination, message = Termination.DIVERGED, reason
                 break
@@ -424,9 +443,11 @@ def _simulate(
     steady = time.perf_counter() - steady0
     # The last state (no command acted on it, or the step that failed from it) repeats the
     # row before it; with no command at all the inputs stay zero.
+    if termination is Termination.COMPLETED and degraded:
+        termination, message = Termination.DEGRADED, degraded
     end = last - base
     if last > 0:
-        for arr in (U, w, sat, d_est):
+        for arr in (U, U_cmd, w, sat, d_est):
             arr[end] = arr[end - 1]
     elif filled == 0:
         d_est[0] = np.nan
@@ -445,6 +466,8 @@ def _simulate(
         meta=dict(meta or {}),
         termination=termination,
         message=message or "completed",
+        events=[e.to_dict() for e in getattr(controller, "events", ())],
+        faults=[dataclasses.asdict(f) for f in plant.faults],
         timing={
             "wall": wall,
             "setup": setup,
