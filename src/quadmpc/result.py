@@ -57,9 +57,14 @@ class RunResult(Protocol):
     """
 
     kind: ClassVar[str]
-    name: str
-    termination: Termination
-    message: str
+
+    # read-only: results are frozen
+    @property
+    def name(self) -> str: ...
+    @property
+    def termination(self) -> Termination: ...
+    @property
+    def message(self) -> str: ...
 
     @property
     def metrics(self) -> dict[str, Any]: ...

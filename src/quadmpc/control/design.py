@@ -470,7 +470,7 @@ def _design(
             "theta": auth["alpha_y"],
             "psi": auth["alpha_z"],
         }
-        values = {}
+        values: dict[str, float] = {}
         for c in CHANNELS:
             group = {"y": "x", "theta": "phi", "psi": "phi"}.get(c, c)
             std = tuple(s if s > 0 else n for s, n in zip(stds[group], nominal[group], strict=True))

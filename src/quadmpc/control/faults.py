@@ -218,9 +218,9 @@ class FaultManager:
         news: list[tuple[str, int]] = []
         if self.settings.known:
             told = rotor_efficiency(self.settings.known, t)
-            for i in np.flatnonzero(told != self._efficiency):
-                eff[i] = told[i]
-                news.append(("fault-known", int(i)))
+            for j in np.flatnonzero(told != self._efficiency):
+                eff[j] = told[j]
+                news.append(("fault-known", int(j)))
         if self.detector is not None:
             found = self.detector.update(t, x, self._rotors.w)
             if found is not None and found[1] != eff[found[0]]:
@@ -256,7 +256,7 @@ class FaultManager:
         kind = "degraded" if check.yaw_free else "hover-impossible"
         self._set_target(hold, t)
         self._mode, self._reason = "degraded", check.reason
-        self.events.append(ControllerEvent(t, kind, check.reason, position=tuple(map(float, hold))))
+        self.events.append(ControllerEvent(t, kind, check.reason, position=_point(hold)))
 
     def _set_target(self, hold: np.ndarray, t: float) -> None:
         """Hold ``hold``; with ``on_loss: land`` descend from ``hold_time`` after ``t``."""
@@ -285,10 +285,12 @@ class FaultManager:
         self._t = t
         if self._mode == "degraded" and t >= self._land_start:
             self._mode = "landing"
+            held = self.target(t)
+            assert held is not None  # the degraded mode set the target
             self.events.append(
                 ControllerEvent(
                     t, "landing", f"landing at {self.settings.land_speed:g} m/s after holding "
-                    f"{self.settings.hold_time:g} s", position=tuple(self.target(t)),
+                    f"{self.settings.hold_time:g} s", position=_point(held),
                 )
             )  # fmt: skip
         elif (
@@ -313,6 +315,11 @@ class FaultManager:
     def target(self, t: float) -> np.ndarray | None:
         """The position the loops fly to at ``t`` instead of the reference, or None."""
         return None if self._target is None else self._target.sample(np.array([t])).pos[0]
+
+
+def _point(p: np.ndarray) -> tuple[float, float, float]:
+    """A position as the event's tuple of three floats."""
+    return float(p[0]), float(p[1]), float(p[2])
 
 
 __all__ = ["FaultDetector", "FaultManager"]

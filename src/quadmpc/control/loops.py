@@ -13,7 +13,9 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping
+from enum import StrEnum
 from types import MappingProxyType
+from typing import Protocol
 
 import numpy as np
 import scipy.linalg
@@ -174,6 +176,20 @@ class Schedule:
         return True
 
 
+class SolveOutcome(Protocol):
+    """The outcome attributes :meth:`LoopLog.record` reads: those of a :class:`LinearMPC`
+    after :meth:`~LinearMPC.step`, or a baseline's tick outcome."""
+
+    @property
+    def status(self) -> StrEnum | None: ...
+    @property
+    def fallback(self) -> str | None: ...
+    @property
+    def iterations(self) -> int: ...
+    @property
+    def slack_max(self) -> float: ...
+
+
 class LoopLog:
     """Per-solve record of one MPC loop in preallocated arrays, optionally bounded.
 
@@ -233,7 +249,7 @@ class LoopLog:
         self,
         t: float,
         ref: np.ndarray,
-        mpc: LinearMPC,
+        mpc: SolveOutcome,
         u0: np.ndarray,
         solve_time: float,
     ) -> None:
@@ -250,6 +266,7 @@ class LoopLog:
         self._t[i] = t
         self._ref[i] = ref
         self._u[i] = u0
+        assert mpc.status is not None  # a solve's outcome
         self._status[i] = mpc.status.value
         self._fallback[i] = mpc.fallback or ""
         self._solve_time[i] = solve_time
@@ -395,7 +412,7 @@ class MPCLoop:
             # Saturated LQR baseline: one step with the DARE terminal weight is the
             # infinite-horizon LQR law (clipped to the input and rate bounds); no state bounds.
             N, Nu = 1, None
-            x_lo = x_hi = None
+        state_bounds = settings.law != "lqr"
         self.horizon = N
         self.mpc = LinearMPC(
             Ad,
@@ -410,8 +427,8 @@ class MPCLoop:
             u_max=u_hi,
             du_min=du_lo if np.isfinite(du_lo).any() else None,
             du_max=du_hi if np.isfinite(du_hi).any() else None,
-            x_min=x_lo,
-            x_max=x_hi,
+            x_min=x_lo if state_bounds else None,
+            x_max=x_hi if state_bounds else None,
             soft=settings.soft,
             on_nonfinite="fallback",
         )
@@ -460,6 +477,7 @@ class MPCLoop:
         c0 = time.perf_counter()
         ref = np.ascontiguousarray(ref, dtype=float)
         if self._lagged:
+            assert delivered is not None  # a lagged loop is given the delivered inputs
             start = np.concatenate([x[self.state_index], delivered[self._lagged]])
             u0 = self.mpc.step(start, ref, np.concatenate([d, self._pad]))
         else:

@@ -17,8 +17,9 @@ import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import partial
 from types import MappingProxyType
-from typing import Any, Literal
+from typing import Any, Literal, TypeGuard
 
 import numpy as np
 
@@ -314,7 +315,10 @@ class EstimatorSettings:
         object.__setattr__(self, "channels", channels)
 
 
-DEFAULT_PRIORITY: tuple[tuple[str, ...], ...] = (("F",), ("tau_x", "tau_y"), ("tau_z",))
+InputName = Literal["F", "tau_x", "tau_y", "tau_z"]
+"""A body input's name (:data:`~quadmpc.model.INPUT_NAMES`)."""
+
+DEFAULT_PRIORITY: tuple[tuple[InputName, ...], ...] = (("F",), ("tau_x", "tau_y"), ("tau_z",))
 """Thrust first, then roll and pitch together, then yaw (the order flight stacks keep)."""
 
 LEVEL_WEIGHT = 100.0
@@ -340,7 +344,7 @@ class AllocationSettings:
     """
 
     priority: tuple[tuple[str, ...], ...] = DEFAULT_PRIORITY
-    weights: Mapping[str, float] | None = None
+    weights: Mapping[str, float] = field(default_factory=dict)
     regularization: float = 1e-6
 
     def __post_init__(self) -> None:
@@ -622,6 +626,11 @@ LOOP_NAMES: Mapping[str, tuple[str, ...]] = MappingProxyType(
 """The loops of each architecture, outer loops first."""
 
 
+def is_architecture(name: object) -> TypeGuard[Architecture]:
+    """Whether ``name`` is an MPC architecture (a key of :data:`LOOP_NAMES`)."""
+    return isinstance(name, str) and name in LOOP_NAMES
+
+
 def thesis_loops(architecture: Architecture = "siso") -> dict[str, LoopSettings]:
     """The thesis' MPC loops of one architecture (Sections 3.3.1, 3.3.2; Tables 3.1–3.3).
 
@@ -635,17 +644,15 @@ def thesis_loops(architecture: Architecture = "siso") -> dict[str, LoopSettings]
     vehicle (U1 … U4 of Table 3.3, U2 of Table 3.2) get its physical limits in the loop.
     """
     if architecture == "siso":
-        outer = {"Ts": 0.3, "N": 30, "Q": 10.0, "R": 1000.0}
-        inner = {"Ts": 0.1, "N": 10}
+        outer = partial(LoopSettings, Ts=0.3, N=30, Q=10.0, R=1000.0)
+        inner = partial(LoopSettings, Ts=0.1, N=10)
         return {
-            "x": LoopSettings(**outer, bounds={"x": (-5, 5), "vx": (-2, 2), "theta": _TILT}),
-            "y": LoopSettings(**outer, bounds={"y": (-5, 5), "vy": (-2, 2), "phi": _TILT}),
-            "theta": LoopSettings(
-                **inner, Q=1000.0, R=0.01, bounds={"theta": _TILT, "q": _TILT_RATE}
-            ),
-            "phi": LoopSettings(**inner, Q=1000.0, R=0.01, bounds={"phi": _TILT, "p": _TILT_RATE}),
-            "psi": LoopSettings(**inner, Q=10.0, R=0.1, bounds={"r": _YAW_RATE}),
-            "z": LoopSettings(**inner, Q=500.0, R=0.01, bounds={"z": (-1, 4), "vz": (-1, 1)}),
+            "x": outer(bounds={"x": (-5, 5), "vx": (-2, 2), "theta": _TILT}),
+            "y": outer(bounds={"y": (-5, 5), "vy": (-2, 2), "phi": _TILT}),
+            "theta": inner(Q=1000.0, R=0.01, bounds={"theta": _TILT, "q": _TILT_RATE}),
+            "phi": inner(Q=1000.0, R=0.01, bounds={"phi": _TILT, "p": _TILT_RATE}),
+            "psi": inner(Q=10.0, R=0.1, bounds={"r": _YAW_RATE}),
+            "z": inner(Q=500.0, R=0.01, bounds={"z": (-1, 4), "vz": (-1, 1)}),
         }
     if architecture == "cascade":
         return {
@@ -701,6 +708,7 @@ def _plain(value: Any) -> Any:
     return value
 
 
-def settings_to_dict(settings: ControllerSettings) -> dict[str, Any]:
-    """A controller's settings as plain data (lists, dicts, numbers, strings)."""
+def settings_to_dict(settings: ControllerSettings | LoopSettings) -> dict[str, Any]:
+    """A controller's (or one loop's) settings as plain data (lists, dicts, numbers,
+    strings)."""
     return _plain(settings)

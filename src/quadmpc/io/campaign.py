@@ -466,7 +466,9 @@ def _expand(spec: CampaignSpec, total: int, progress: ProgressCallback | None) -
     name the run); two groups of the same scenario are refused."""
     common = {"duration": spec.duration} if spec.duration is not None else {}
     common.update(spec.set)
-    variants: Mapping[str | None, dict[str, Any]] = spec.variants or {None: {}}
+    variants: dict[str | None, dict[str, Any]] = (
+        dict(spec.variants.items()) if spec.variants else {None: {}}
+    )
     points = (
         dict(zip(spec.grid, values, strict=True))
         for values in itertools.product(*spec.grid.values())
@@ -541,7 +543,7 @@ def execute_run(
         result = sc.run()
         if result.termination is Termination.INTERRUPTED:
             raise KeyboardInterrupt  # a cut-short run is not a result: never saved as done
-        outcome = {
+        outcome: dict[str, Any] = {
             "termination": result.termination.value,
             "message": result.message,
             "metrics": select_metrics(result.metrics, metrics),
@@ -713,7 +715,10 @@ _ADDRESS = re.compile(
 _DASHBOARD = re.compile(r"^([A-Za-z0-9._-]*|\[[0-9A-Fa-f:.]+\]):(\d{1,5})$")
 #: Dask configuration of a local cluster without a dashboard: its HTTP servers, which
 #: Dask always starts, listen on a free loopback port and serve nothing.
-_NO_HTTP = {"distributed.scheduler.http.routes": [], "distributed.worker.http.routes": []}
+_NO_HTTP: dict[str, list[str]] = {
+    "distributed.scheduler.http.routes": [],
+    "distributed.worker.http.routes": [],
+}
 CONNECT_TIMEOUT = 10.0
 """Seconds to reach a Dask scheduler (connection and handshake)."""
 

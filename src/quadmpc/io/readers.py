@@ -36,7 +36,9 @@ MAX_DEPTH = 32
 MAX_NODES = 200_000
 """Most values in one document, aliases expanded (the largest preset holds about 300)."""
 
-_PLAIN_TAGS = {f"tag:yaml.org,2002:{t}" for t in ("null", "bool", "int", "float", "str")}
+_PLAIN_TAGS: set[str | None] = {
+    f"tag:yaml.org,2002:{t}" for t in ("null", "bool", "int", "float", "str")
+}
 _PLAIN_TAGS |= {"tag:yaml.org,2002:seq", "tag:yaml.org,2002:map", None}
 _LONG_NUMBER = "a number of more digits than can be read"
 _BOMS = {

@@ -27,7 +27,7 @@ import typing
 from collections.abc import Callable, Mapping, Sequence
 from importlib import resources
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal, cast
 
 import numpy as np
 from pydantic import (
@@ -68,8 +68,11 @@ from quadmpc.control.loops import check_loop
 from quadmpc.control.settings import (
     DEFAULT_PRIORITY,
     AllocationSettings,
+    Architecture,
     DetectorSettings,
     FaultSettings,
+    InputName,
+    is_architecture,
 )
 from quadmpc.errors import ConfigError, ParameterError
 from quadmpc.io.readers import MAX_DEPTH, PARSERS, MalformedError, check_shape, read_text
@@ -150,7 +153,7 @@ def _field_type(annotation: Any) -> Any:
     if annotation is str:
         return Text
     if typing.get_origin(annotation) is tuple:
-        return tuple[tuple(_field_type(a) for a in typing.get_args(annotation))]
+        return types.GenericAlias(tuple, tuple(_field_type(a) for a in typing.get_args(annotation)))
     return annotation
 
 
@@ -162,16 +165,18 @@ class _SetFields(_Model):
         return {k: v for k, v in handler(self).items() if v is not None}
 
 
-#: Any fields of :class:`~quadmpc.model.QuadParams`, typed; unset ones (``None``) are kept.
-VehicleFields = create_model(
-    "VehicleFields",
-    __base__=_SetFields,
-    **{
-        name: (_field_type(annotation) | None, None)
-        for name, annotation in typing.get_type_hints(QuadParams).items()
-        if not name.startswith("_")
-    },
-)
+_VEHICLE_FIELDS: dict[str, Any] = {
+    name: (_field_type(annotation) | None, None)
+    for name, annotation in typing.get_type_hints(QuadParams).items()
+    if not name.startswith("_")
+}
+if TYPE_CHECKING:  # the checker cannot follow create_model: to it, a block of unknown fields
+
+    class VehicleFields(_SetFields): ...
+
+else:
+    #: Any fields of :class:`~quadmpc.model.QuadParams`, typed; unset ones (``None``) are kept.
+    VehicleFields = create_model("VehicleFields", __base__=_SetFields, **_VEHICLE_FIELDS)
 
 
 def _with_fields(params: QuadParams, fields: BaseModel, where: str) -> QuadParams:
@@ -449,7 +454,7 @@ class BaselineConfig(_Model):
     """Horizon of the central MPC (steps); default from the design rules."""
 
 
-_INPUT = Literal["F", "tau_x", "tau_y", "tau_z"]
+_INPUT = InputName
 
 
 class AllocationConfig(_Model):
@@ -469,7 +474,7 @@ class AllocationConfig(_Model):
         """The :class:`~quadmpc.control.settings.AllocationSettings`."""
         return AllocationSettings(
             priority=tuple(tuple(level) for level in self.priority),
-            weights=dict(self.weights),
+            weights=dict(self.weights.items()),
             regularization=self.regularization,
         )
 
@@ -577,7 +582,7 @@ class ControllerConfig(_Model):
             return {**data, "loops": {}}
         if data.get("design") is not None:
             return data  # designed by the scenario (QuadrotorScenario._apply_design)
-        if not isinstance(arch, str) or arch not in ("siso", "cascade"):
+        if not is_architecture(arch):
             return {**data, "loops": {}}  # the Literal check reports it; no loops to merge
         base = {name: settings_to_dict(loop) for name, loop in thesis_loops(arch).items()}
         data["loops"] = _merge_loops(base, data.get("loops"), arch)
@@ -599,7 +604,8 @@ class ControllerConfig(_Model):
             horizon=self.baseline.horizon,
             estimator=self.estimator.settings(),
             rules=rules,
-            mixer=self.mixer,
+            # BaselineSettings rejects "qp" (a ParameterError naming the field)
+            mixer=cast(Literal["clip", "priority"], self.mixer),
             log_limit=self.log_limit,
         )
 
@@ -607,7 +613,8 @@ class ControllerConfig(_Model):
         """The :class:`~quadmpc.control.ControllerSettings` of this controller, for a plant
         with ``faults`` (told to it if ``faults.knowledge`` is ``known``)."""
         return ControllerSettings(
-            architecture=self.architecture,
+            # not a baseline (callers check is_baseline); ControllerSettings checks it
+            architecture=cast(Architecture, self.architecture),
             loops={name: cfg.settings() for name, cfg in self.loops.items()},
             estimator=self.estimator.settings(),
             yaw_compensation=self.yaw_compensation,
@@ -949,7 +956,8 @@ def _experiment_type(annotation: Any, default: Any) -> Any:
     if origin is Sequence:
         (item,) = typing.get_args(annotation)
         return Annotated[
-            list[_experiment_type(item, None)], Field(min_length=1, max_length=MAX_FAMILY)
+            types.GenericAlias(list, _experiment_type(item, None)),
+            Field(min_length=1, max_length=MAX_FAMILY),
         ]
     return annotation
 
@@ -974,7 +982,7 @@ class _ExperimentParams(_Model):
 
 def _experiment_model(name: str, experiment: Callable[..., Any]) -> type[BaseModel]:
     """A schema of ``experiment``'s keyword parameters, from its signature."""
-    fields = {
+    fields: dict[str, Any] = {
         p.name: (
             _experiment_type(p.annotation, p.default),
             ... if p.default is inspect.Parameter.empty else p.default,
@@ -1202,10 +1210,10 @@ def read_scenario(name_or_path: str | Path) -> dict[str, Any]:
 
 def scenario_with(data: Mapping[str, Any], overrides: Mapping[str, Any]) -> Scenario:
     """Validate a copy of ``data`` with dotted-path ``overrides`` applied (:func:`set_path`)."""
-    data = copy.deepcopy(dict(data))
+    plain = copy.deepcopy(dict(data))
     for dotted, value in overrides.items():
-        set_path(data, dotted, value)
-    return scenario_from_dict(data)
+        set_path(plain, dotted, value)
+    return scenario_from_dict(plain)
 
 
 def load_scenario(

@@ -98,6 +98,16 @@ class Workspace:
     ``hold`` the block of ``z`` applied at each step ``(N,)``.
     """
 
+    out: np.ndarray
+    v: np.ndarray
+    first: np.ndarray
+    slack: np.ndarray
+    lohi: np.ndarray
+    rate: np.ndarray
+    plans: np.ndarray
+    abt: np.ndarray
+    hold: np.ndarray
+
     FLOATS = ("out", "v", "first", "slack", "lohi", "rate", "plans", "abt")
     INTS = ("hold",)
 
@@ -308,7 +318,8 @@ def solve(
         qp[nz + nc + i] = max(lo, -BIG)
     if force_qp or daqp[0] == 0:
         return PREPARED, 0, 0.0
-    _call_int(daqp[0], daqp[5], daqp[2], daqp[3])  # daqp_update_ldp(mask, work, problem)
+    # numba's @intrinsic passes the typing context itself; its stubs count it as an argument
+    _call_int(daqp[0], daqp[5], daqp[2], daqp[3])  # type: ignore[call-arg]  # daqp_update_ldp(mask, work, problem)
     _call_void(daqp[1], daqp[4], daqp[2])  # daqp_solve(result, work)
     word = daqp[RESULT + 4]  # exitflag, iter: the low and high int32 (little-endian)
     flag = (word & 0xFFFFFFFF) - ((word & 0x80000000) << 1)

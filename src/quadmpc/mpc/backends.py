@@ -34,6 +34,7 @@ import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import StrEnum
+from types import ModuleType
 from typing import ClassVar, Protocol
 
 import numpy as np
@@ -219,7 +220,7 @@ class DaqpBackend:
             vectors[nz + 2 * nc :],
         )
 
-    def _direct_handles(self, daqp: object, nz: int, nc: int) -> DirectDaqp | None:
+    def _direct_handles(self, daqp: ModuleType, nz: int, nc: int) -> DirectDaqp | None:
         """The workspace and C entry points of this model, or ``None`` if not verifiable."""
         try:
             version = importlib.metadata.version("daqp")
@@ -237,9 +238,11 @@ class DaqpBackend:
         address = base + head + ctypes.sizeof(ctypes.c_void_p)
         problem = _DAQPProblem.from_address(address)
         f, bupper, blower, x = self._split(self._vectors, nz, nc)
-        expected = (nz, nc, nz, self._H, f, self._A, bupper, blower)
-        found = (problem.n, problem.m, problem.ms, problem.H, problem.f, problem.A)
-        found += (problem.bupper, problem.blower)
+        expected: tuple[int | np.ndarray, ...] = (nz, nc, nz, self._H, f, self._A, bupper, blower)
+        found = (
+            problem.n, problem.m, problem.ms, problem.H, problem.f, problem.A, problem.bupper,
+            problem.blower,
+        )  # fmt: skip
         if any(
             got != (want if isinstance(want, int) else want.ctypes.data)
             for got, want in zip(found, expected, strict=True)
@@ -254,10 +257,14 @@ class DaqpBackend:
             return None
         lib = ctypes.CDLL(daqp.__file__)  # the extension module exports DAQP's C API
         optimal = [k for k, v in self._STATUS.items() if v is SolveStatus.OPTIMAL]
+        update_ldp = ctypes.cast(lib.daqp_update_ldp, ctypes.c_void_p).value
+        solve = ctypes.cast(lib.daqp_solve, ctypes.c_void_p).value
+        if not update_ldp or not solve:
+            return None
         handles = np.zeros(RESULT + 8 + len(optimal), dtype=np.int64)
         handles[:RESULT] = (
-            ctypes.cast(lib.daqp_update_ldp, ctypes.c_void_p).value,
-            ctypes.cast(lib.daqp_solve, ctypes.c_void_p).value,
+            update_ldp,
+            solve,
             work,
             address,
             handles.ctypes.data + RESULT * handles.itemsize,
@@ -301,7 +308,7 @@ class OsqpBackend:
     the default; this backend is for large sparse problems and cross-checks.
     """
 
-    direct = None
+    direct: DirectDaqp | None = None
 
     _STATUS: ClassVar[dict[str, SolveStatus]] = {
         "solved": SolveStatus.OPTIMAL,
@@ -381,7 +388,7 @@ class OsqpBackend:
         return QPResult(z, status, int(res.info.iter))
 
 
-BACKENDS = {"daqp": DaqpBackend, "osqp": OsqpBackend}
+BACKENDS: dict[str, Callable[..., QPBackend]] = {"daqp": DaqpBackend, "osqp": OsqpBackend}
 
 
 def make_backend(name: str, qp: QPData, options: dict[str, float] | None = None) -> QPBackend:

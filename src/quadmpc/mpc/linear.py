@@ -623,9 +623,9 @@ class LinearMPC:
         if u_prev is None:
             u_prev = self._u_last
         k = 1 - self._cur
-        has_prev = u_prev is not None
+        prev = self._no_prev if u_prev is None else u_prev
         code, count, slack_max = _kernel.solve(
-            x, r, d, u_prev if has_prev else self._no_prev, has_prev, self._map_of(r, d).Gt, k,
+            x, r, d, prev, u_prev is not None, self._map_of(r, d).Gt, k,
             *self._buffers, False,
         )  # fmt: skip
         if code <= _kernel.QP_OPTIMAL:
@@ -750,9 +750,10 @@ class LinearMPC:
         Leaves the controller's state unchanged.
         """
         u_prev = self._u_last if u_prev is None else u_prev
-        k, has_prev = 1 - self._cur, u_prev is not None
+        k = 1 - self._cur
+        prev = self._no_prev if u_prev is None else u_prev
         code, _, _ = _kernel.solve(
-            x, r, d, u_prev if has_prev else self._no_prev, has_prev, self._map_of(r, d).Gt, k,
+            x, r, d, prev, u_prev is not None, self._map_of(r, d).Gt, k,
             *self._buffers, True,
         )  # fmt: skip
         if code == _kernel.BAD_SHAPE:
@@ -841,6 +842,7 @@ class LinearMPC:
     def _record(self, x: np.ndarray, r: np.ndarray, d: np.ndarray | None, t0: float) -> MPCSolution:
         """The latest call's outcome with its predictions, cost (3.8) and slack."""
         n, N, nz = self.n, self.N, self._H.shape[0]
+        assert self.plan is not None and self.status is not None  # step() set the outcome
         plan = self.plan.copy()
         z = plan[: self.Nu].ravel()
         X = self._P_x @ x + self._P_z @ z

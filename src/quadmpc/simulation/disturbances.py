@@ -662,8 +662,9 @@ class Sum(Disturbance):
         components draw in order over the whole grid, so two random ones cannot)."""
         if sum(not part._elementwise for part in self.components) > 1:
             return None
-        parts = [part.chunks(rng) for part in self.components]
-        if any(p is None for p in parts):
+        drawn = [part.chunks(rng) for part in self.components]
+        parts = [p for p in drawn if p is not None]
+        if len(parts) < len(drawn):
             return None
 
         def sample(t: np.ndarray) -> np.ndarray:

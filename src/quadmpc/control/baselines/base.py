@@ -160,8 +160,8 @@ class BaselineController(ABC):
     """State names of the logged reference (by default the attitude setpoint)."""
     preview_first: ClassVar[int] = 0
     """The first tick of the reference window a tick reads, relative to it."""
-    preview_length: ClassVar[int] = 1
-    """Ticks in the window (:meth:`window`)."""
+    preview_length: int = 1
+    """Ticks in the window (:meth:`window`); a law may set its own before ``__init__``."""
 
     def __init__(self, quad: Quadrotor, design: BaselineDesign, settings: BaselineSettings) -> None:
         self.quad = quad

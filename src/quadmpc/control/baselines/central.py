@@ -89,4 +89,5 @@ class CentralMPC(IntegralLQR):
         w = self._finish(self._w0 + u)
         self._integrate(x, ref[0])
         mpc = self.mpc
+        assert mpc.status is not None  # set by step()
         return w, ref[0][6:9], TickOutcome(mpc.status, mpc.fallback, mpc.iterations, mpc.slack_max)

@@ -22,6 +22,7 @@ estimator's (the design rules put it ``observer_ratio`` times higher, thesis 4.2
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from quadmpc.control.baselines.base import (
     EXPLICIT,
@@ -37,7 +38,7 @@ from quadmpc.model import Quadrotor
 from quadmpc.references import ReferenceLike
 
 
-def pd_gains(omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def pd_gains(omega: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """``(k_p, k_d) = (ω², 2ω)``: both poles of ``s² + k_d s + k_p`` at ``−ω`` (4.22)."""
     omega = np.asarray(omega, dtype=float)
     return omega**2, 2.0 * omega
