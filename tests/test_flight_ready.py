@@ -107,3 +107,28 @@ def test_priority_mixer_with_noise_is_honest():
         assert r.message.startswith("diverged at t = ")
     else:
         assert r.metrics["max_error_position"] <= 0.5
+
+
+VELOCITY_ESO = {
+    "controller.estimator": {
+        "kind": "eso",
+        "channels": ["x", "y", "z", "phi", "theta", "psi"],
+        "use_state": True,
+        "eso": {"measure": "velocity", "bandwidth": {"x": 10, "y": 10, "z": 10}},
+    }
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("estimator", ["kalman", "velocity-eso"])
+def test_the_noisy_fig_4_13_circle(estimator):
+    """Fig. 4.13 with 1 cm, 0.02 m/s, 0.2°, 0.5 °/s sensor noise and all six axes
+    estimated (the thesis' position-fed ESOs: 1.1–2.5 m): mean RMSE over seeds 0–4 at most
+    0.08 m, no seed above 0.10 m."""
+    changes = {} if estimator == "kalman" else VELOCITY_ESO
+    rmse = [
+        _fly("noisy-circle", {**changes, "seed": seed}).metrics["rmse_position"]
+        for seed in range(5)
+    ]
+    assert np.mean(rmse) <= 0.08, rmse
+    assert max(rmse) <= 0.10, rmse

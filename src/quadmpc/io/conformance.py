@@ -35,10 +35,12 @@ from quadmpc.control import (
     LOOP_NAMES,
     LOOP_OUTPUTS,
     THESIS_CHANNELS,
+    QuadController,
     settings_to_dict,
     thesis_loops,
 )
 from quadmpc.control.loops import MPCLoop
+from quadmpc.control.settings import is_architecture
 from quadmpc.errors import ConfigError, ParameterError
 from quadmpc.estimation import thesis_quadrotor_esos
 from quadmpc.io.scenario import QuadrotorScenario, Scenario, list_scenarios, load_scenario
@@ -587,6 +589,8 @@ def _channel_causes(ctx: Context, preset: str, result: SimResult) -> tuple[str, 
     if not isinstance(scenario, QuadrotorScenario) or scenario.controller.preview:
         return ()
     controller = scenario.make_controller()
+    if not isinstance(controller, QuadController):  # a baseline has no MPC loops
+        return ()
     half = result.t >= 0.5 * result.t[-1]
     out = []
     for ch, (amp, omega) in reference_sinusoids(scenario.reference).items():
@@ -670,7 +674,7 @@ def wind(statement: str, *, harmful: bool) -> Check:
             f"the wind moves the flight {_g(dev)} m RMS from the same flight without wind, "
             f"{_g(100 * ratio)} % of the reference's {_g(excursion)} m RMS excursion"
         ]
-        estimator = ctx.runs.scenario(preset).controller.estimator
+        estimator = _flight_scenario(ctx, preset).controller.estimator
         six = None
         if estimator.kind != "none":
             none, _ = ctx.wind_effect(preset, "none")
@@ -778,11 +782,19 @@ def pd_gains(statement: str, *, disturbance_time: bool = False) -> Check:
     return _values(statement, values)
 
 
+def _flight_scenario(ctx: Context, preset: str) -> QuadrotorScenario:
+    """The quadrotor scenario of a flight preset (a check on flights asks only those)."""
+    scenario = ctx.runs.scenario(preset)
+    if not isinstance(scenario, QuadrotorScenario):
+        raise ConfigError(f"{preset}: a flight check asked of an LADRC experiment")
+    return scenario
+
+
 def eso_gains(statement: str) -> Check:
     """Rule V on the ESO gains (4.39), computed from the preset's ESO settings."""
 
     def values(ctx: Context, preset: str) -> list[tuple[str, float, str]]:
-        scenario = ctx.runs.scenario(preset)
+        scenario = _flight_scenario(ctx, preset)
         eso = scenario.controller.estimator.eso
         banks = thesis_quadrotor_esos(
             scenario.vehicle.params(), Ts=eso.Ts, T_r=eso.T_r, k_eso=eso.k_eso, form=eso.form
@@ -1096,6 +1108,8 @@ def formulation(scenario: Scenario) -> str:
         )
         return f"{scenario.experiment} LADRC experiment ({params})"
     c = scenario.controller
+    if not is_architecture(c.architecture):
+        return f"the {c.architecture} baseline (no MPC loops)"
     thesis = {name: settings_to_dict(loop) for name, loop in thesis_loops(c.architecture).items()}
     changed = [
         f"{name}.{key}"
