@@ -147,6 +147,44 @@ def test_compare_prints_one_row_per_variant(tmp_path):
     )
 
 
+def test_compare_flies_each_named_controller(tmp_path):
+    """``--controllers`` adds one variant per controller (its architecture) and prints the
+    controller table: how each run ended, RMSE, solve time per control tick."""
+    out = tmp_path / "ctl"
+    proc = quadmpc(
+        "compare", "crazyflie-circle", "--set", "duration=2", "--no-plot", "--json",
+        "--out", str(out), "--controllers", "mpc-siso,pid",
+        cwd=tmp_path,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((out / "compare.json").read_text())
+    assert [v["label"] for v in summary["variants"]] == ["mpc-siso", "pid"]
+    folders = {v["label"]: out / v["folder"] for v in summary["variants"]}
+    assert load_scenario_of(folders["pid"]).controller.architecture == "pid"
+    assert load_scenario_of(folders["mpc-siso"]).controller.architecture == "siso"
+    shown = json.loads(proc.stdout)
+    for label in ("mpc-siso", "pid"):
+        metrics = load_result(folders[label]).metrics
+        assert metrics["termination"] == "completed"
+        assert metrics["solve_us_median"] > 0
+        assert shown[label]["metrics"]["rmse_position"] == metrics["rmse_position"]
+        assert "solve_us_p95" in shown[label]["metrics"]
+
+
+@pytest.mark.parametrize(
+    ("names", "message"),
+    [
+        ("mpc-siso,nmpc2", "--controllers: unknown controller 'nmpc2'"),
+        ("pid,pid", "--controllers: 'pid' is named twice"),
+    ],
+)
+def test_compare_refuses_bad_controller_lists(tmp_path, names, message):
+    proc = quadmpc("compare", "crazyflie-circle", "--controllers", names, cwd=tmp_path)
+    assert proc.returncode == 2
+    assert message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    assert not any(tmp_path.iterdir())
+
+
 def test_list_lists_every_preset_file(tmp_path):
     proc = quadmpc("list", cwd=tmp_path)
     assert proc.returncode == 0
