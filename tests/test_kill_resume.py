@@ -67,6 +67,8 @@ def test_kill_and_resume_every_run_exactly_once_and_no_process_left(tmp_path):
     rng = random.Random(14)
     seen: dict[str, int] = {}
     worst = 0.0
+    total = len(load_campaign(tmp_path / "c.yaml").runs())
+    kills = 0
     for cycle in range(CYCLES):
         sig = signal.SIGTERM if cycle % 2 == 0 else signal.SIGKILL
         log = tmp_path / f"cycle{cycle}.err"
@@ -80,10 +82,16 @@ def test_kill_and_resume_every_run_exactly_once_and_no_process_left(tmp_path):
         if proc.poll() is not None:
             break  # finished before the signal
         helpers = [p.pid for p in _session(proc.pid) if p.pid != proc.pid]
+        if proc.poll() is not None:
+            break  # finished while the helpers were listed
         assert helpers, "the campaign had started its workers"
         os.kill(proc.pid, sig)  # the campaign process only
         code = proc.wait(timeout=60)
         died = time.monotonic()
+        if code == 0:  # it finished between the check above and the signal
+            assert len(_records(out)) == total, log.read_text()
+            break
+        kills += 1
         assert code == (143 if sig == signal.SIGTERM else -signal.SIGKILL), log.read_text()
         while _session(proc.pid):
             assert time.monotonic() - died < 5, [p.cmdline() for p in _session(proc.pid)]
@@ -94,6 +102,7 @@ def test_kill_and_resume_every_run_exactly_once_and_no_process_left(tmp_path):
         records = _records(out)
         assert {name: records[name] for name in seen} == seen  # nothing recorded twice
         seen = records
+    assert kills >= 1, "no cycle was killed mid-campaign"
     final = subprocess.run(
         [sys.executable, "-m", "quadmpc", "campaign", "c.yaml", "--out", "out", "--workers", "2"],
         cwd=tmp_path, env=ENV, capture_output=True, text=True, timeout=600,
