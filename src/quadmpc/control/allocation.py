@@ -39,6 +39,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import daqp
+import numba
 import numpy as np
 import scipy.optimize
 
@@ -79,7 +80,7 @@ class SliceRange:
         self._E, self._g, self._lo, self._hi = E, g, lo, hi
         K_full = np.hstack([E, -g[:, None]])
         self.degenerate = np.linalg.matrix_rank(K_full) < q
-        maps, offsets, rows = [], [], []
+        maps, offsets = [], []
         if not self.degenerate:
             for basis in itertools.combinations(range(n), q - 1):
                 K = K_full[:, [*basis, n]]
@@ -90,11 +91,9 @@ class SliceRange:
                 for pattern in itertools.product((lo, hi), repeat=len(rest)):
                     maps.append(K_inv)
                     offsets.append(-K_inv @ (E[:, rest] @ np.array(pattern)))
-                    rows.append(len(basis))
         # y = A·e0 + b for every basic solution, stacked: (count·q, q) and (count·q,)
         self._A = np.vstack(maps) if maps else np.zeros((0, q))
         self._b = np.concatenate(offsets) if offsets else np.zeros(0)
-        self._count = len(maps)
         self._q = q
         self._tol = _FEAS_TOL * (hi - lo)
 
@@ -102,12 +101,10 @@ class SliceRange:
         """``(s_min, s_max)``, or None if no ``w`` in the box meets ``E·w = e0 + s·g``."""
         if self.degenerate:
             return self._linprog(e0)
-        y = (self._A @ e0 + self._b).reshape(self._count, self._q)
-        w, s = y[:, :-1], y[:, -1]
-        ok = np.all((w >= self._lo - self._tol) & (w <= self._hi + self._tol), axis=1)
-        if not ok.any():
-            return None
-        return float(s[ok].min()), float(s[ok].max())
+        s_min, s_max = _basic_range(
+            self._A, self._b, e0, self._q, self._lo - self._tol, self._hi + self._tol
+        )
+        return None if s_min > s_max else (s_min, s_max)
 
     def _linprog(self, e0: np.ndarray) -> tuple[float, float] | None:
         n = self._E.shape[1]
@@ -122,6 +119,34 @@ class SliceRange:
                 return None
             out.append(float(res.x[-1]))
         return out[0], out[1]
+
+
+@numba.njit(cache=True)
+def _basic_range(
+    A: np.ndarray, b: np.ndarray, e0: np.ndarray, q: int, lo: float, hi: float
+) -> tuple[float, float]:
+    """Extremes of ``s`` over the basic solutions ``y = A·e0 + b`` (``q`` rows each: the
+    rotors of the basis, then ``s``) whose rotors lie in ``[lo, hi]``; ``(inf, -inf)`` if
+    none does. The per-tick kernel of :class:`SliceRange`."""
+    s_min, s_max = np.inf, -np.inf
+    for k in range(A.shape[0] // q):
+        inside = True
+        s = 0.0
+        for j in range(q):
+            row = k * q + j
+            y = b[row]
+            for i in range(A.shape[1]):
+                y += A[row, i] * e0[i]
+            if j < q - 1:
+                if y < lo or y > hi:
+                    inside = False
+                    break
+            else:
+                s = y
+        if inside:
+            s_min = min(s_min, s)
+            s_max = max(s_max, s)
+    return s_min, s_max
 
 
 @dataclass(frozen=True)

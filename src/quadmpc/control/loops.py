@@ -499,7 +499,7 @@ class MPCLoop:
         if apart.any():
             near = np.where(hi < own_lo, hi, lo)
             new_lo, new_hi = np.where(apart, near, new_lo), np.where(apart, near, new_hi)
-        self.mpc.set_input_bounds(new_lo, new_hi)
+        self.mpc.set_input_bounds_unchecked(new_lo, new_hi)  # ordered, finite by construction
 
     def applied_input(self, U: np.ndarray, w: np.ndarray) -> np.ndarray:
         """The input the loop's model saw over its last period: applied rotor/body inputs,

@@ -557,12 +557,17 @@ class LinearMPC:
         u_min, u_max : numpy.ndarray, shape (m,)
             New bounds, ``u_min <= u_max``, no NaN (±inf: unbounded on that side).
         """
-        lo, hi = _bounds(u_min, u_max, self.m, "u")
-        self.u_min, self.u_max = lo, hi
-        lohi = self._ws.lohi
+        self.set_input_bounds_unchecked(*_bounds(u_min, u_max, self.m, "u"))
+
+    def set_input_bounds_unchecked(self, u_min: np.ndarray, u_max: np.ndarray) -> None:
+        """:meth:`set_input_bounds` without its checks, for the closed loop (issue 12: no
+        per-call validation inside the loop): the caller passes float arrays of shape
+        ``(m,)`` with ``u_min <= u_max`` and no NaN, which the MPC keeps (not copied)."""
+        self.u_min, self.u_max = u_min, u_max
         nz = self.Nu * self.m
-        lohi[0, :nz] = np.tile(lo, self.Nu)
-        lohi[1, :nz] = np.tile(hi, self.Nu)
+        lohi = self._ws.lohi
+        lohi[0, :nz].reshape(self.Nu, self.m)[:] = u_min
+        lohi[1, :nz].reshape(self.Nu, self.m)[:] = u_max
 
     def steady_state(self, r: object, d: object | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Steady-state target ``(x_s, u_s)`` holding the reference ``r`` under ``d``.

@@ -121,7 +121,13 @@ class _Log:
     """
 
     _FIELDS = (
-        ("x", 12), ("U", 4), ("U_cmd", 4), ("w", 4), ("d_true", 6), ("d_est", 6), ("ref_pos", 3)
+        ("x", 12),
+        ("U", 4),
+        ("U_cmd", 4),
+        ("w", 4),
+        ("d_true", 6),
+        ("d_est", 6),
+        ("ref_pos", 3),
     )
 
     def __init__(self, n_steps: int, every: int, dtype: np.dtype) -> None:
