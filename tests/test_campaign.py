@@ -4,6 +4,7 @@ import json
 import os
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -302,6 +303,11 @@ def test_a_failing_run_is_recorded_and_retried_only_on_request(tiny, tmp_path, m
     summary = cmp.summarize(table)
     eso = summary[(summary["group"] == "eso") & (summary["metric"] == "rmse_position")]
     assert eso["count"].iloc[0] == 1
+    counts = cmp.outcomes(table).set_index("group")
+    assert list(counts.columns) == ["runs", "completed", "error"]
+    assert counts.loc["eso"].tolist() == [2, 1, 1]
+    assert (counts["runs"] == counts["completed"] + counts["error"]).all()
+    assert pd.read_csv(tmp_path / cmp.OUTCOMES_FILE).equals(counts.reset_index())
 
     spy = Spy()
     monkeypatch.setattr(cmp, "execute_run", spy)
@@ -355,13 +361,16 @@ def test_cli_end_to_end_and_resume(tmp_path, monkeypatch):
         "results.csv",
         "results.parquet",
         "summary.csv",
+        "outcomes.csv",
     }
     table = pd.read_parquet(out / "results.parquet")
     assert len(table) == 4 and set(table["termination"]) == {"completed"}
     assert yaml.safe_load((out / "campaign.yaml").read_text())["set"]["duration"] == 1
     lines = proc.stdout.splitlines()
-    assert [s.strip() for s in lines if s[:1] not in "┏┃┡│└"] == ["none", "eso"]  # titles
+    assert [s.strip() for s in lines if s[:1] not in "┏┃┡│└"] == ["none", "eso", "outcomes"]
     assert sum(line.startswith("│ rmse_position ") for line in lines) == 2
+    done = [line.split("│")[1:-1] for line in lines if line.startswith(("│ none ", "│ eso "))]
+    assert [[c.strip() for c in row] for row in done] == [["none", "2", "2"], ["eso", "2", "2"]]
     assert "saved to out" in proc.stderr
 
     before = _mtimes(out)
@@ -461,3 +470,26 @@ def test_dask_executor_names_the_extra_when_dask_is_missing(monkeypatch):
     )
     with pytest.raises(ConfigError, match=r"pip install 'quadmpc\[distributed\]'"):
         cmp._check_executor("dask", None, None)
+
+
+def test_summary_of_infinite_metrics_warns_nothing_and_outcomes_follow_the_enum():
+    """A fault never detected has detection_delay = inf: its mean is inf, its std NaN, and
+    no RuntimeWarning reaches the user; outcome columns follow Termination's order."""
+    table = pd.DataFrame(
+        {
+            "id": ["a", "b", "c"],
+            "group": ["g", "g", "h"],
+            "termination": ["diverged", "completed", "degraded"],
+            "message": ["", "", ""],
+            "wall_time": [1.0, 2.0, 3.0],
+            "detection_delay": [np.inf, np.inf, 0.3],
+        }
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        summary = cmp.summarize(table)
+    g = summary[(summary["group"] == "g") & (summary["metric"] == "detection_delay")].iloc[0]
+    assert g["mean"] == np.inf and np.isnan(g["std"]) and g["count"] == 2
+    counts = cmp.outcomes(table)
+    assert list(counts.columns) == ["group", "runs", "completed", "diverged", "degraded"]
+    assert counts.values.tolist() == [["g", 2, 1, 1, 0], ["h", 1, 0, 0, 1]]

@@ -56,6 +56,7 @@ from quadmpc.io.campaign import (
     TLSFiles,
     campaign_from_dict,
     load_campaign,
+    outcomes,
     run_campaign,
     summarize,
 )
@@ -770,6 +771,18 @@ def summary_tables(summary: pd.DataFrame) -> list[Table]:
     return tables
 
 
+def outcome_table(counts: pd.DataFrame) -> Table:
+    """The success table of :func:`quadmpc.io.campaign.outcomes`: runs per group and how
+    they ended."""
+    table = Table(title="outcomes", title_justify="left", title_style="bold")
+    table.add_column("group")
+    for name in counts.columns[1:]:
+        table.add_column(name, justify="right", no_wrap=True)
+    for row in counts.itertuples(index=False):
+        table.add_row(str(row[0]), *(str(int(v)) for v in row[1:]))
+    return table
+
+
 @app.command()
 @_interruptible
 def campaign(
@@ -843,8 +856,10 @@ def campaign(
     Every run is validated first. Each finished run is saved at once in OUT/results/;
     rerunning the same command skips those (resume), and runs whose saved record is damaged
     again. OUT gets results.parquet, results.csv, summary.csv (per group: mean/std/min/max
-    over seeds) and campaign.yaml. --set applies to every run (a grid point or variant
-    setting the same path wins). Ctrl-C or SIGTERM stops the workers and keeps what is done.
+    over seeds), outcomes.csv (per group: how many runs completed, degraded, landed,
+    diverged...; printed last) and campaign.yaml. --set applies to every run (a grid point
+    or variant setting the same path wins). Ctrl-C or SIGTERM stops the workers and keeps
+    what is done.
 
     Example: quadmpc campaign examples/campaign-estimators.yaml --workers 2
     """
@@ -880,6 +895,7 @@ def campaign(
             raise typer.Exit(_interrupt.status()) from None
     for summary in summary_tables(summarize(table)):
         _out.print(summary)
+    _out.print(outcome_table(outcomes(table)))
     failed = table[table["termination"] != "completed"]
     for row in failed.itertuples(index=False):
         typer.echo(f"{row.id}: {row.termination}: {row.message}", err=True)

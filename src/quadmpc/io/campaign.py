@@ -32,8 +32,9 @@ with ``retry_errors``), so a campaign can be interrupted and resumed without los
 duplicating runs; a damaged record (or, with ``save_runs``, a damaged run folder) is
 reported and its run done again. At the end, and
 on an interruption with the runs done so far, ``results.parquet``, ``results.csv`` (one row
-per run) and ``summary.csv`` (per group, mean/std/min/max of each numeric metric over the
-seeds) are rebuilt from the result files, next to ``campaign.yaml`` (the resolved campaign).
+per run), ``summary.csv`` (per group, mean/std/min/max of each numeric metric over the
+seeds) and ``outcomes.csv`` (per group, how many runs ended how: the success table) are
+rebuilt from the result files, next to ``campaign.yaml`` (the resolved campaign).
 
 A run's id is its readable label, its seed and a hash of its fully resolved scenario
 (``eso-N-20-s3-1f2e3d4c5b``): the same run gets the same id in every session, and a changed
@@ -63,6 +64,7 @@ from fnmatch import fnmatch
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
+import numpy as np
 import pandas as pd
 import yaml
 from pydantic import (
@@ -109,6 +111,7 @@ RUNS_DIR = "runs"
 TABLE_FILE = "results.parquet"
 TABLE_CSV = "results.csv"
 SUMMARY_FILE = "summary.csv"
+OUTCOMES_FILE = "outcomes.csv"
 EXECUTORS = ("local", "dask", "serial")
 #: Metrics kept in the table unless the campaign's ``metrics`` says otherwise (globs).
 DEFAULT_METRICS = (
@@ -1041,13 +1044,30 @@ def summarize(table: pd.DataFrame) -> pd.DataFrame:
     numeric.append("wall_time")
     parts = []
     for group, rows in table.groupby("group", sort=False):
-        stats = rows[numeric].astype(float).agg(list(_STATS)).T
+        with np.errstate(invalid="ignore"):  # inf values (a fault never detected): std NaN
+            stats = rows[numeric].astype(float).agg(list(_STATS)).T
         stats.insert(0, "metric", stats.index)
         stats.insert(0, "group", group)
         parts.append(stats)
     if not parts:
         return pd.DataFrame(columns=["group", "metric", *_STATS])
     return pd.concat(parts, ignore_index=True)
+
+
+def outcomes(table: pd.DataFrame) -> pd.DataFrame:
+    """The success table: per group, the number of runs and how many ended in each way.
+
+    ``table`` is laid out as by :func:`results_table`. Columns: ``group``, ``runs``, then
+    one per outcome that occurred, in the order of :class:`~quadmpc.result.Termination`
+    (``completed`` first), then ``error``; a run is a success only if ``completed``.
+    """
+    order = [t.value for t in Termination] + ["error"]
+    seen = [name for name in order if (table["termination"] == name).any()]
+    rows = []
+    for group, runs in table.groupby("group", sort=False):
+        counts = runs["termination"].value_counts()
+        rows.append({"group": group, "runs": len(runs), **{n: int(counts.get(n, 0)) for n in seen}})
+    return pd.DataFrame(rows, columns=["group", "runs", *seen])
 
 
 def _write_tables(
@@ -1057,6 +1077,7 @@ def _write_tables(
     write_table(out, TABLE_FILE, table)
     write_table(out, TABLE_CSV, table)
     write_table(out, SUMMARY_FILE, summarize(table))
+    write_table(out, OUTCOMES_FILE, outcomes(table))
     return table
 
 
