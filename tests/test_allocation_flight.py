@@ -147,3 +147,21 @@ def test_bad_allocation_and_fault_settings_name_the_field(override, fragment):
         load_scenario("thesis-fig-4.13", override)
     assert fragment in str(err.value)
     assert len(str(err.value).splitlines()) == 1
+
+
+def test_rmse_after_a_fault_and_a_null_fault():
+    """A fault of efficiency 1 changes nothing and measures the window of a fault-free run:
+    from t0 = 0 on, over every plant step, it is the run's own plant-rate RMSE."""
+    over = {"duration": 3.0, "log": {"rate": "plant"}, **ROTOR}
+    plain = _fly("thesis-fig-3.9", **over)
+    null = _fly("thesis-fig-3.9", **over, faults=[{"rotor": 2, "efficiency": 1.0, "t0": 0.0}])
+    m = null.metrics
+    assert m["rmse_position"] == plain.metrics["rmse_position"]
+    assert abs(m["rmse_position_after_fault"] - m["rmse_position"]) <= 1e-12 * m["rmse_position"]
+    assert m["detection_delay"] == np.inf and m["false_detections"] == 0 and not null.events
+    late = _fly("thesis-fig-3.9", **over, faults=[{"rotor": 2, "efficiency": 1.0, "t0": 2.0}])
+    after = late.t >= 2.0
+    err = late.x[after, 0:3] - late.ref_pos[after]
+    expected = np.sqrt(np.sum(err**2) / after.sum())
+    assert abs(late.metrics["rmse_position_after_fault"] - expected) <= 1e-12 * expected
+    assert late.metrics["rmse_position_after_fault"] < m["rmse_position"]  # the step is over

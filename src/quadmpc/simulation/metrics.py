@@ -14,7 +14,9 @@
 * ``shortfall_rms_<input>``, ``shortfall_max_<input>`` — commanded (by the loops) minus
   delivered (by the rotors, after any fault and motor lag) body inputs ``F, τx, τy, τz``:
   RMS and largest absolute value (when the run logged its commanded inputs);
-* with plant rotor faults: ``detection_delay`` — seconds from the first fault's onset to
+* with plant rotor faults: ``rmse_position_after_fault`` — RMS position error (m) of the
+  logged samples from the first fault's onset on (a fault of efficiency 1 measures a
+  fault-free run over the same window), ``detection_delay`` — seconds from its onset to
   the controller knowing of it (told: 0; detected: the detector's delay; ``inf``: never),
   ``false_detections`` — detections of a rotor not (yet) at fault; after a degraded
   mode (yaw given up, position held): ``hold_time`` — how long the position was held
@@ -297,8 +299,9 @@ def _ratio(simulated: float, wall: float) -> float:
 
 
 def fault_metrics(result: SimResult) -> dict[str, float]:
-    """``detection_delay``, ``false_detections`` and, after a degraded mode, ``hold_time``,
-    ``hold_error_max``, ``hold_yaw_rate_max`` (see the module docstring)."""
+    """``rmse_position_after_fault``, ``detection_delay``, ``false_detections`` and, after a
+    degraded mode, ``hold_time``, ``hold_error_max``, ``hold_yaw_rate_max`` (see the module
+    docstring)."""
     first = min(result.faults, key=lambda f: f["t0"])
     learned = [
         e["t"]
@@ -311,9 +314,17 @@ def fault_metrics(result: SimResult) -> dict[str, float]:
         e
         for e in result.events
         if e["kind"] == "fault-detected"
-        and not any(f["rotor"] == e.get("rotor") and e["t"] >= f["t0"] for f in result.faults)
+        and not any(
+            f["rotor"] == e.get("rotor") and e["t"] >= f["t0"] and f["efficiency"] < 1.0
+            for f in result.faults
+        )
     ]
+    after = result.t >= first["t0"]
+    err = result.x[after, 0:3] - result.ref_pos[after]
     m = {
+        "rmse_position_after_fault": float(np.sqrt(np.mean(np.sum(err**2, axis=1))))
+        if after.any()
+        else math.nan,
         "detection_delay": float(learned[0] - first["t0"]) if learned else math.inf,
         "false_detections": float(len(wrong)),
     }
