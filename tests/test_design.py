@@ -11,10 +11,11 @@ import numpy as np
 import pytest
 import scipy.optimize
 
+from quadmpc import load_scenario
 from quadmpc.control import build_controller
 from quadmpc.control.design import DesignRules, SensorNoise, design_controller, hover_authority
 from quadmpc.control.loops import with_actuator_lag
-from quadmpc.errors import ParameterError
+from quadmpc.errors import ConfigError, ParameterError
 from quadmpc.estimation import ChannelModel, DisturbanceKalmanFilter
 from quadmpc.estimation.analysis import estimate_noise_std
 from quadmpc.model import QuadParams, Quadrotor, subsystem
@@ -186,3 +187,13 @@ def test_sensor_noise_at_an_observer_rate():
 def test_bad_sensor_noise_names_the_field(kwargs, field):
     with pytest.raises(ParameterError, match=field.replace(".", r"\.")):
         SensorNoise(**kwargs)
+
+
+def test_a_designed_cascade_is_refused_not_flown_as_siso():
+    """The design rules make the SISO scheme; asking for the cascade with them is refused
+    with the field's path instead of silently flying SISO (also via compare's variants)."""
+    with pytest.raises(ConfigError) as err:
+        load_scenario("crazyflie-circle", {"controller.architecture": "cascade"})
+    assert str(err.value).startswith("controller.architecture: cascade cannot be designed")
+    assert len(str(err.value).splitlines()) == 1
+    assert load_scenario("crazyflie-circle").controller.architecture == "siso"

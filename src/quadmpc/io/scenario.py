@@ -752,6 +752,12 @@ class QuadrotorScenario(_Model):
         ctrl = dict(data["controller"])
         if ctrl.get("design") is None:
             return data
+        if ctrl.get("architecture") == "cascade":
+            raise ValueError(
+                "controller.architecture: cascade cannot be designed (controller.design "
+                "designs the SISO scheme): use siso, or drop controller.design and give "
+                "the cascade's loops"
+            )
         try:
             design = DesignConfig.model_validate(ctrl["design"]).design(
                 VehicleConfig.model_validate(data.get("vehicle", {})).params(),
