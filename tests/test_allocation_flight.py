@@ -165,3 +165,30 @@ def test_rmse_after_a_fault_and_a_null_fault():
     expected = np.sqrt(np.sum(err**2) / after.sum())
     assert abs(late.metrics["rmse_position_after_fault"] - expected) <= 1e-12 * expected
     assert late.metrics["rmse_position_after_fault"] < m["rmse_position"]  # the step is over
+
+
+def test_crazyflie_circle_with_half_a_rotor_known_detected_unknown():
+    """Issue 11's acceptance on the motor-fault circle (rotor 1 at 50 % from t = 10 s):
+    known, the RMSE after the fault stays within 2× the fault-free run's over the same
+    window; detected within 0.5 s and, once recovered (from 4 s after the fault), as good
+    as known; unknown, bounded and reported as completed with a larger error."""
+
+    def fly(knowledge, efficiency=0.5):
+        res = _fly(
+            "motor-fault",
+            faults=[{"rotor": 1, "efficiency": efficiency, "t0": 10.0}],
+            **{"controller.faults.knowledge": knowledge},
+        )
+        assert res.termination is Termination.COMPLETED, res.message
+        late = res.t >= 14.0
+        err = np.linalg.norm(res.x[late, 0:3] - res.ref_pos[late], axis=1)
+        return res.metrics, float(np.sqrt(np.mean(err**2)))
+
+    (free, free_late), (known, known_late) = fly("known", 1.0), fly("known")
+    (detected, detected_late), (unknown, unknown_late) = fly("detected"), fly("unknown")
+    assert known["rmse_position_after_fault"] <= 2.0 * free["rmse_position_after_fault"]
+    assert 0.0 < detected["detection_delay"] <= 0.5 and detected["false_detections"] == 0
+    assert abs(detected_late - known_late) <= 0.05 * known_late
+    assert abs(known_late - free_late) <= 0.05 * free_late  # reconfigured: as if healthy
+    assert unknown["rmse_position_after_fault"] > 2.0 * known["rmse_position_after_fault"]
+    assert unknown_late > known_late and np.isfinite(unknown["rmse_position_after_fault"])
