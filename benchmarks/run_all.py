@@ -1,6 +1,6 @@
 """Every issue-12 figure in one command, each beside its reference measured in the same run.
 
-``python benchmarks/run_all.py [--repeats 3] [--long 3600] [--skip-mpc]``
+``python benchmarks/run_all.py [--repeats 3] [--long 3600] [--skip-mpc] [--skip-baselines]``
 
 Each part runs in its own process (so its peak memory, ``VmHWM``, is its own) and prints
 one line; medians over ``--repeats`` runs:
@@ -12,7 +12,9 @@ one line; medians over ``--repeats`` runs:
 * peak memory and Parquet size of thesis-fig-4.13 flown for ``--long`` seconds at the
   default log rate, against the same flight for a sixth of that (flat in duration: ratio
   near 1);
-* the MPC per-solve figures of :mod:`bench_mpc` (against CVXPY), unless ``--skip-mpc``.
+* the MPC per-solve figures of :mod:`bench_mpc` (against CVXPY), unless ``--skip-mpc``;
+* the nonlinear MPC's per-tick time beside the central linear MPC's
+  (:mod:`bench_baselines`), unless ``--skip-baselines``.
 """
 
 from __future__ import annotations
@@ -108,6 +110,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--long", type=float, default=3600.0)
     parser.add_argument("--skip-mpc", action="store_true")
+    parser.add_argument("--skip-baselines", action="store_true")
     args = parser.parse_args()
     print(f"load average at start: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     steady(args.repeats)
@@ -116,6 +119,11 @@ def main() -> None:
     if not args.skip_mpc:
         subprocess.run(
             [sys.executable, str(HERE / "bench_mpc.py"), "--repeats", str(args.repeats)],
+            check=True,
+        )
+    if not args.skip_baselines:
+        subprocess.run(
+            [sys.executable, str(HERE / "bench_baselines.py"), "--repeats", str(args.repeats)],
             check=True,
         )
 

@@ -176,7 +176,7 @@ def test_step_response_settles(kind):
 
 def test_bad_settings_name_the_field():
     with pytest.raises(ParameterError, match=r"^kind: "):
-        BaselineSettings("nmpc")  # type: ignore[arg-type]
+        BaselineSettings("hinf")  # type: ignore[arg-type]
     with pytest.raises(ParameterError, match=r"^estimator: LADRC"):
         BaselineSettings("ladrc")
     with pytest.raises(ParameterError, match=r"^max_tilt: "):

@@ -5,13 +5,14 @@ import inspect
 
 import numpy as np
 import pytest
+import scipy.linalg
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from quadmpc import QuadParams, Quadrotor, zoh
 from quadmpc.errors import ParameterError, ShapeError
 from quadmpc.model import dynamics, linearize, names
-from quadmpc.model.linearize import SUBSYSTEMS, subsystem
+from quadmpc.model.linearize import SUBSYSTEMS, expm_stack, jacobians, subsystem
 
 THESIS = Quadrotor(QuadParams.preset("thesis"))
 CF = Quadrotor(QuadParams.preset("crazyflie").replace(drag=(0.01, 0.02, 0.03)))
@@ -203,3 +204,27 @@ def test_name_tables_are_shared_and_re_exported():
     ):
         assert getattr(dynamics, name) is getattr(names, name)
     assert (names.NX, names.NU, names.ND) == (12, 4, 6)
+
+
+@pytest.mark.parametrize("scale", [0.0, 0.05, 0.4, 3.0, 40.0])
+def test_expm_stack_is_the_matrix_exponential(scale):
+    """Against ``scipy.linalg.expm`` matrix by matrix, from the small ``A·Ts`` of a ZOH
+    (no squaring) to norms that need squarings."""
+    M = scale * np.random.default_rng(7).normal(size=(6, 24, 24)) / 24
+    expected = np.array([scipy.linalg.expm(m) for m in M])
+    np.testing.assert_allclose(expm_stack(M), expected, rtol=0, atol=1e-13 * np.abs(expected).max())
+
+
+def test_jacobians_of_several_points_are_each_points():
+    """With leading dimensions (the nodes of a horizon) every point's Jacobians are the ones
+    of that point alone."""
+    rng = np.random.default_rng(3)
+    x = rng.normal(size=(2, 5, 12))
+    U = rng.normal(size=(2, 5, 4)) + np.array([CF.params.mass * 9.81, 0.0, 0.0, 0.0])
+    A, B = jacobians(CF.params, x, U)
+    assert A.shape == (2, 5, 12, 12) and B.shape == (2, 5, 12, 4)
+    for i in range(2):
+        for k in range(5):
+            Ak, Bk = jacobians(CF.params, x[i, k], U[i, k])
+            np.testing.assert_array_equal(A[i, k], Ak)
+            np.testing.assert_array_equal(B[i, k], Bk)

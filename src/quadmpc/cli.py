@@ -644,7 +644,7 @@ def compare(
     --variant luenberger:controller.estimator.kind=luenberger
     --variant eso:controller.estimator.kind=eso
 
-    Example: quadmpc compare crazyflie-circle --controllers mpc-siso,pid,se3,lqr,ladrc
+    Example: quadmpc compare crazyflie-circle --controllers mpc-siso,pid,se3,lqr,ladrc,nmpc
     """
     with _user_errors():
         base = parse_overrides(overrides or [])

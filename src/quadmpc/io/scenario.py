@@ -449,9 +449,10 @@ class BaselineConfig(_Model):
     max_tilt: Annotated[Quantity, Field(gt=0)] | None = None
     """Tilt bound told to the controller (rad or "… deg"); default the design rules'."""
     integral_ratio: Annotated[float, Field(gt=0, le=0.25, allow_inf_nan=False)] = 0.1
-    """Integrator poles at this fraction of their loop's bandwidth (PID, LQR, central MPC)."""
+    """Integrator poles at this fraction of their loop's bandwidth (PID, LQR, central and
+    nonlinear MPC)."""
     horizon: Annotated[int, Field(ge=1, le=200)] | None = None
-    """Horizon of the central MPC (steps); default from the design rules."""
+    """Horizon of the central and nonlinear MPCs (steps); default from the design rules."""
 
 
 _INPUT = InputName
@@ -535,11 +536,14 @@ class ControllerConfig(_Model):
     """The control architecture, its MPC loops and its estimator
     (:class:`~quadmpc.control.ControllerSettings`); loops are merged over the thesis'."""
 
-    architecture: Literal["siso", "cascade", "pid", "se3", "lqr", "mpc-central", "ladrc"] = "siso"
+    architecture: Literal[
+        "siso", "cascade", "pid", "se3", "lqr", "mpc-central", "ladrc", "nmpc"
+    ] = "siso"
     """``siso``: scheme 2 (3.3.2), six SISO loops; ``cascade``: scheme 1 (3.3.1); or a
     baseline without MPC loops (:mod:`quadmpc.control.baselines`): ``pid`` (cascaded PID),
     ``se3`` (geometric), ``lqr`` (12-state LQR with integral action), ``mpc-central``
-    (one linear MPC on the 12-state model), ``ladrc`` (LADRC on every channel)."""
+    (one linear MPC on the 12-state model), ``ladrc`` (LADRC on every channel), ``nmpc``
+    (nonlinear MPC on the full model, one real-time iteration per tick)."""
     baseline: BaselineConfig = Field(default_factory=BaselineConfig)
     """Options of a baseline ``architecture``."""
     loops: dict[str, LoopConfig]

@@ -3,7 +3,14 @@ dynamics, its linearization, and attitude/state conversions (:mod:`quadmpc.model
 
 from quadmpc.model.actuators import CommandDelay, MotorFault, rotor_efficiency
 from quadmpc.model.dynamics import Quadrotor, mixing_matrix
-from quadmpc.model.linearize import SUBSYSTEMS, Subsystem, jacobians, subsystem, zoh
+from quadmpc.model.linearize import (
+    SUBSYSTEMS,
+    Subsystem,
+    expm_stack,
+    jacobians,
+    subsystem,
+    zoh,
+)
 from quadmpc.model.names import DISTURBANCE_NAMES, INPUT_NAMES, ROTOR_NAMES, STATE_NAMES
 from quadmpc.model.params import QuadParams
 
@@ -18,6 +25,7 @@ __all__ = [
     "QuadParams",
     "Quadrotor",
     "Subsystem",
+    "expm_stack",
     "jacobians",
     "mixing_matrix",
     "rotor_efficiency",

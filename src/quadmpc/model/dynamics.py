@@ -138,6 +138,15 @@ def _rk4_into(x, U, d, pv, dt, out):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
+def _step_nodes(X, U0, Uh, U1, pv, dt, out):  # pragma: no cover - compiled
+    """One RK4 step of each state ``X[k]`` with the body inputs ``U0[k]``, ``Uh[k]``,
+    ``U1[k]`` at the start, middle and end of its step, no disturbance, into ``out[k]``."""
+    d = np.zeros(6)
+    for k in range(X.shape[0]):
+        rk4_step(_derivative, X[k], U0[k], Uh[k], U1[k], d, pv, dt, out[k])
+
+
+@numba.njit(cache=True)
 def _accept(nxt, x, states_out, k):  # pragma: no cover - compiled
     """Copy the new state ``nxt`` into ``x`` and ``states_out[k]`` if it is finite.
 
@@ -408,6 +417,16 @@ class Quadrotor:
         after step k is written to ``out[k]``; returns the number of finite steps made.
         """
         return _advance(x, U, d_steps, self._pv, dt, out)
+
+    def step_nodes(
+        self, X: np.ndarray, U0: np.ndarray, Uh: np.ndarray, U1: np.ndarray, dt: float
+    ) -> np.ndarray:
+        """One RK4 step of each of the states ``X`` (``(N, 12)``, e.g. the nodes of a
+        prediction horizon) with body inputs varying over the step: ``U0``, ``Uh``, ``U1``
+        (``(N, 4)`` each) at its start, middle and end; no disturbance, no validation."""
+        out = np.empty_like(X)
+        _step_nodes(X, U0, Uh, U1, self._pv, dt, out)
+        return out
 
     # -- plant with motor dynamics --------------------------------------------------------
     def _rotor_state(self, w: object) -> np.ndarray:

@@ -19,6 +19,7 @@ altitude loops this is gravity. With the frame of docs/conventions.md the signs 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -39,44 +40,54 @@ def jacobians(params: QuadParams, x: np.ndarray, U: np.ndarray) -> tuple[np.ndar
 
     Differentiates (2.7)–(2.9) (corrected ZYX rotation), the Euler-rate kinematics (2.28)
     and the rigid-body rotation with gyroscopic coupling (2.14) at any point, not only at
-    an equilibrium.
+    an equilibrium; at several points at once when ``x`` and ``U`` have leading dimensions
+    (e.g. the nodes of a prediction horizon, ``(N, 12)`` and ``(N, 4)``).
 
     Returns
     -------
-    A : numpy.ndarray, shape (12, 12)
-    B_U : numpy.ndarray, shape (12, 4)
+    A : numpy.ndarray, shape (..., 12, 12)
+    B_U : numpy.ndarray, shape (..., 12, 4)
     """
     m = params.mass
     Ix, Iy, Iz = params.inertia
-    phi, theta, psi = x[6], x[7], x[8]
-    p, q, r = x[9], x[10], x[11]
+    x, U = np.asarray(x, dtype=float), np.asarray(U, dtype=float)
+    lead = np.broadcast_shapes(x.shape[:-1], U.shape[:-1])
+    phi, theta, psi = x[..., 6], x[..., 7], x[..., 8]
+    p, q, r = x[..., 9], x[..., 10], x[..., 11]
     sf, cf = np.sin(phi), np.cos(phi)
     st, ct = np.sin(theta), np.cos(theta)
     sp, cp = np.sin(psi), np.cos(psi)
-    s = U[0] / m
-    A = np.zeros((12, 12))
-    B = np.zeros((12, 4))
-    A[0, 3] = A[1, 4] = A[2, 5] = 1.0
-    A[3, 3], A[4, 4], A[5, 5] = (-c / m for c in params.drag)
+    s = U[..., 0] / m
+    zero, one = np.zeros(lead), np.ones(lead)
+    A = np.zeros((*lead, 12, 12))
+    B = np.zeros((*lead, 12, 4))
+    A[..., 0, 3] = A[..., 1, 4] = A[..., 2, 5] = 1.0
+    for i, c in enumerate(params.drag):
+        A[..., 3 + i, 3 + i] = -c / m
     # Translational accelerations (F/m)·R·e3.
-    A[3, 6:9] = s * np.array([-sf * st * cp + cf * sp, cf * ct * cp, -cf * st * sp + sf * cp])
-    A[4, 6:9] = s * np.array([-sf * st * sp - cf * cp, cf * ct * sp, cf * st * cp + sf * sp])
-    A[5, 6:9] = s * np.array([-sf * ct, -cf * st, 0.0])
-    B[3:6, 0] = np.array([cf * st * cp + sf * sp, cf * st * sp - sf * cp, cf * ct]) / m
+    rows = (
+        (-sf * st * cp + cf * sp, cf * ct * cp, -cf * st * sp + sf * cp),
+        (-sf * st * sp - cf * cp, cf * ct * sp, cf * st * cp + sf * sp),
+        (-sf * ct, -cf * st, zero),
+    )
+    for i, row in enumerate(rows):
+        A[..., 3 + i, 6:9] = np.asarray(s)[..., None] * np.stack(row, axis=-1)
+    B[..., 3:6, 0] = np.stack([cf * st * cp + sf * sp, cf * st * sp - sf * cp, cf * ct], -1) / m
     # Euler-rate kinematics η̇ = W(φ, θ)·ω (2.28).
     u = sf * q + cf * r
     v = cf * q - sf * r
-    A[6, 6:8] = [v * st / ct, u / ct**2]
-    A[6, 9:12] = [1.0, sf * st / ct, cf * st / ct]
-    A[7, 6] = -u
-    A[7, 10:12] = [cf, -sf]
-    A[8, 6:8] = [v / ct, u * st / ct**2]
-    A[8, 10:12] = [sf / ct, cf / ct]
+    A[..., 6, 6:8] = np.stack([v * st / ct, u / ct**2], -1)
+    A[..., 6, 9:12] = np.stack([one, sf * st / ct, cf * st / ct], -1)
+    A[..., 7, 6] = -u
+    A[..., 7, 10:12] = np.stack([cf, -sf], -1)
+    A[..., 8, 6:8] = np.stack([v / ct, u * st / ct**2], -1)
+    A[..., 8, 10:12] = np.stack([sf / ct, cf / ct], -1)
     # Body rates ω̇ = I⁻¹(τ − ω × Iω) (2.14).
-    A[9, 10:12] = [(Iy - Iz) * r / Ix, (Iy - Iz) * q / Ix]
-    A[10, [9, 11]] = [(Iz - Ix) * r / Iy, (Iz - Ix) * p / Iy]
-    A[11, 9:11] = [(Ix - Iy) * q / Iz, (Ix - Iy) * p / Iz]
-    B[9:12, 1:4] = np.diag([1.0 / Ix, 1.0 / Iy, 1.0 / Iz])
+    A[..., 9, 10:12] = np.stack([(Iy - Iz) * r / Ix, (Iy - Iz) * q / Ix], -1)
+    A[..., 10, 9] = (Iz - Ix) * r / Iy
+    A[..., 10, 11] = (Iz - Ix) * p / Iy
+    A[..., 11, 9:11] = np.stack([(Ix - Iy) * q / Iz, (Ix - Iy) * p / Iz], -1)
+    B[..., 9, 1], B[..., 10, 2], B[..., 11, 3] = 1.0 / Ix, 1.0 / Iy, 1.0 / Iz
     return A, B
 
 
@@ -108,6 +119,25 @@ def zoh(A: object, B: object, Ts: float) -> tuple[np.ndarray, np.ndarray]:
     blk[:n, n:] = B
     E = scipy.linalg.expm(blk * Ts)
     return E[:n, :n], E[:n, n:]
+
+
+def expm_stack(M: np.ndarray) -> np.ndarray:
+    """The matrix exponential of each matrix of a stack ``(..., n, n)`` in a few batched
+    products: a degree-12 Taylor polynomial of ``M/2^s`` (Horner), squared ``s`` times,
+    ``s`` the smallest with every 1-norm of ``M/2^s`` at most ½ (truncation below 4e-14
+    relative; Moler & Van Loan 2003, method 3). For the small ``A·Ts`` of a ZOH, where
+    ``scipy.linalg.expm`` of a stack costs one Python-level call per matrix."""
+    M = np.asarray(M, dtype=float)
+    norm = float(np.abs(M).sum(axis=-2).max(initial=0.0))
+    squarings = max(0, math.ceil(math.log2(norm / 0.5))) if norm > 0.5 else 0
+    X = M / 2.0**squarings
+    eye = np.eye(M.shape[-1])
+    E = eye + X / 12.0
+    for k in range(11, 0, -1):
+        E = eye + (X @ E) / k
+    for _ in range(squarings):
+        E = E @ E
+    return E
 
 
 # name → (states, inputs) of the thesis' decoupled subsystems.

@@ -285,12 +285,33 @@ class DaqpBackend:
 
         The vectors are copied into the problem buffer, so the problem keeps pointing to it.
         """
+        self._model.update(**self._load(f, lower, upper))
+        return self._solve()
+
+    def solve_varying(
+        self, H: np.ndarray, A: np.ndarray, f: np.ndarray, lower: np.ndarray, upper: np.ndarray
+    ) -> QPResult:
+        """Solve with a new Hessian and new rows too (same shapes and soft rows), for a QP
+        that changes every tick (the nonlinear MPC's real-time iteration).
+
+        ``H`` and ``A`` are copied into the arrays the problem points to; DAQP refactors
+        them and keeps its working set from the previous solve (the warm start).
+        """
+        self._H[:] = H
+        self._A[:] = A
+        self._model.update(H=self._H, A=self._A, **self._load(f, lower, upper))
+        return self._solve()
+
+    def _load(self, f: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> dict[str, np.ndarray]:
+        """Copy ``f`` and the bounds into the problem buffer; its views, for ``update``."""
         nz = f.shape[0]
         f_buf, bupper, blower, _ = self._split(self._vectors, nz, lower.shape[0])
         f_buf[:] = f
         np.minimum(upper, _BIG, out=bupper)
         np.maximum(lower, -_BIG, out=blower)
-        self._model.update(f=f_buf, bupper=bupper, blower=blower)
+        return {"f": f_buf, "bupper": bupper, "blower": blower}
+
+    def _solve(self) -> QPResult:
         z, _, flag, info = self._model.solve()
         return QPResult(np.asarray(z), self.status(flag), int(info["iterations"]))
 

@@ -140,6 +140,14 @@ _STEP_SHAPES = (
 )
 
 
+def default_soft_weight(N: int, *weights: np.ndarray) -> tuple[float, float]:
+    """The exact penalty ``(w, q) = (1e4·N·σ, 1e2·N·σ)`` of a soft bound row, ``σ`` the
+    largest eigenvalue of the cost's weight matrices, at least 1 (large enough that the
+    slack is zero whenever the hard problem is feasible)."""
+    sigma = max(1.0, *(float(np.linalg.eigvalsh(W).max()) for W in weights))
+    return 1e4 * N * sigma, 1e2 * N * sigma
+
+
 def _stack_blocks(mat: np.ndarray, rows: int, block: int, N: int) -> np.ndarray:
     """Sum the ``N`` column blocks of width ``block``: the map of a constant sequence."""
     return mat.reshape(rows, N, block).sum(axis=1)
@@ -415,10 +423,8 @@ class LinearMPC:
         soft_mask = np.zeros(nr, dtype=bool)
         soft_mask[n_rate:] = soft
         if soft_weight is None:
-            sigma = max(1.0, np.linalg.eigvalsh(self.Q).max(), np.linalg.eigvalsh(self.R).max())
-            if self.P is not None:
-                sigma = max(sigma, np.linalg.eigvalsh(self.P).max())
-            soft_weight = (1e4 * N * sigma, 1e2 * N * sigma)
+            weights = (self.Q, self.R) if self.P is None else (self.Q, self.R, self.P)
+            soft_weight = default_soft_weight(N, *weights)
         w_lin, w_quad = (float(v) for v in soft_weight)
         if not (np.isfinite(w_lin) and np.isfinite(w_quad) and w_lin >= 0 and w_quad > 0):
             raise ParameterError(

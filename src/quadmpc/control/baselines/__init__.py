@@ -16,6 +16,7 @@ from quadmpc.control.baselines.central import CentralMPC
 from quadmpc.control.baselines.gains import BaselineDesign, baseline_design
 from quadmpc.control.baselines.ladrc import QuadLADRC
 from quadmpc.control.baselines.lqr import IntegralLQR
+from quadmpc.control.baselines.nmpc import NonlinearMPC
 from quadmpc.control.baselines.pid import CascadedPID
 from quadmpc.control.baselines.se3 import GeometricSE3
 from quadmpc.control.baselines.settings import BASELINE_KINDS, BaselineSettings
@@ -29,6 +30,7 @@ _CLASSES: dict[str, type[BaselineController]] = {
     "lqr": IntegralLQR,
     "mpc-central": CentralMPC,
     "ladrc": QuadLADRC,
+    "nmpc": NonlinearMPC,
 }
 
 
@@ -56,6 +58,7 @@ __all__ = [
     "CentralMPC",
     "GeometricSE3",
     "IntegralLQR",
+    "NonlinearMPC",
     "QuadLADRC",
     "baseline_design",
     "build_baseline",

@@ -134,6 +134,31 @@ def desired_attitude(force: np.ndarray, yaw: float) -> np.ndarray:
     return np.column_stack([cross(b2, b3), b2, b3])
 
 
+def desired_angles(force: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """ZYX angles ``(N, 3)`` of the attitudes :func:`desired_attitude` gives ``N`` forces
+    ``(N, 3)`` and headings ``(N,)`` (the same construction on stacks, for a law that
+    reads a whole horizon of references; the angles as :func:`euler` reads them)."""
+    fx, fy, fz = force.T
+    norm = np.sqrt(fx * fx + fy * fy + fz * fz)
+    ok = norm > 1e-12
+    scale = 1.0 / np.where(ok, norm, 1.0)
+    b3x, b3y = np.where(ok, fx * scale, 0.0), np.where(ok, fy * scale, 0.0)
+    b3z = np.where(ok, fz * scale, 1.0)
+    c, s = np.cos(yaw), np.sin(yaw)
+    # b2 = b3 × (cos ψ, sin ψ, 0), normalized (or the heading's side axis if parallel)
+    b2x, b2y, b2z = b3y * 0.0 - b3z * s, b3z * c - b3x * 0.0, b3x * s - b3y * c
+    n2 = np.sqrt(b2x * b2x + b2y * b2y + b2z * b2z)
+    ok = n2 > 1e-9
+    inv = 1.0 / np.where(ok, n2, 1.0)
+    b2x, b2y = np.where(ok, b2x * inv, -s), np.where(ok, b2y * inv, c)
+    b2z = np.where(ok, b2z * inv, 0.0)
+    # b1 = b2 × b3
+    b1x, b1y, b1z = b2y * b3z - b2z * b3y, b2z * b3x - b2x * b3z, b2x * b3y - b2y * b3x
+    return np.column_stack(
+        [np.arctan2(b2z, b3z), -np.arcsin(np.clip(b1z, -1.0, 1.0)), np.arctan2(b1y, b1x)]
+    )
+
+
 class BaselineController(ABC):
     """Shared machinery of the baselines: timing, estimator, rotor model, mixing, solve log.
 

@@ -44,7 +44,8 @@ from quadmpc.references import ReferenceLike, ReferenceSample
 
 TRACKED = ("x", "y", "z", "psi")
 """The integrated errors."""
-_TRACKED_INDEX = [STATE_NAMES.index(s) for s in TRACKED]
+TRACKED_INDEX = [STATE_NAMES.index(s) for s in TRACKED]
+"""Their indices in the 12-state."""
 
 
 def hover_model(quad: Quadrotor, Ts: float) -> tuple[np.ndarray, np.ndarray]:
@@ -64,7 +65,7 @@ def hover_model(quad: Quadrotor, Ts: float) -> tuple[np.ndarray, np.ndarray]:
         Bc[12:16] = np.eye(4) / tau
     else:
         Bc[:12] = B
-    Ac[12 + lag :, _TRACKED_INDEX] = np.eye(len(TRACKED))
+    Ac[12 + lag :, TRACKED_INDEX] = np.eye(len(TRACKED))
     return zoh(Ac, Bc, Ts)
 
 
@@ -74,7 +75,7 @@ def lqr_weights(design: BaselineDesign, ratio: float) -> tuple[np.ndarray, np.nd
     scales = state_scales(design)
     bw = design.bandwidth
     integral = [
-        scales[i] / (ratio * bw[name]) for i, name in zip(_TRACKED_INDEX, TRACKED, strict=True)
+        scales[i] / (ratio * bw[name]) for i, name in zip(TRACKED_INDEX, TRACKED, strict=True)
     ]
     lag = 4 if design.vehicle.motor_time_constant > 0 else 0
     return np.concatenate([Qx, np.zeros(lag), 1.0 / np.square(integral)]), R
@@ -141,7 +142,7 @@ class IntegralLQR(BaselineController):
         """Advance the world-frame integrators by ``Ts·error`` unless a rotor saturated."""
         if self._saturated:
             return
-        err = x[_TRACKED_INDEX] - xr[_TRACKED_INDEX]
+        err = x[TRACKED_INDEX] - xr[TRACKED_INDEX]
         err[3] = math.remainder(err[3], 2 * math.pi)
         self.integral += self.Ts * err
 

@@ -10,10 +10,11 @@ from quadmpc.control.design import DesignRules
 from quadmpc.control.settings import EstimatorSettings
 from quadmpc.errors import ParameterError
 
-BaselineKind = Literal["pid", "se3", "lqr", "mpc-central", "ladrc"]
-BASELINE_KINDS: tuple[str, ...] = ("pid", "se3", "lqr", "mpc-central", "ladrc")
+BaselineKind = Literal["pid", "se3", "lqr", "mpc-central", "ladrc", "nmpc"]
+BASELINE_KINDS: tuple[str, ...] = ("pid", "se3", "lqr", "mpc-central", "ladrc", "nmpc")
 """The baselines: cascaded PID, geometric SE(3), LQR with integral action, centralized
-linear MPC on the 12-state model, LADRC on every channel."""
+linear MPC on the 12-state model, LADRC on every channel, nonlinear MPC on the full model
+(real-time iteration)."""
 
 
 @dataclass(frozen=True)
@@ -22,7 +23,7 @@ class BaselineSettings:
 
     Attributes
     ----------
-    kind : {"pid", "se3", "lqr", "mpc-central", "ladrc"}
+    kind : {"pid", "se3", "lqr", "mpc-central", "ladrc", "nmpc"}
     Ts : float
         Sample time of the law (s).
     max_tilt : float or None
@@ -30,8 +31,8 @@ class BaselineSettings:
     integral_ratio : float
         ε: integrator poles at ``ε·ω`` of their loop's bandwidth (PID, LQR, central MPC).
     horizon : int or None
-        Prediction horizon of the central MPC (steps); ``None``: ``horizon_periods`` time
-        constants of the position loop, between 10 and 50 steps.
+        Prediction horizon of the central and nonlinear MPCs (steps); ``None``:
+        ``horizon_periods`` time constants of the attitude loop, between 10 and 20 steps.
     estimator : EstimatorSettings
         Filtered state for the law (``kind`` none, eso or kalman); LADRC needs eso or
         kalman on every channel (its disturbance estimates).
