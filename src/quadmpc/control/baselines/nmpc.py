@@ -105,18 +105,18 @@ class NonlinearMPC(IntegralLQR):
         self._decay_half = math.exp(-0.5 * self.Ts / self.tau) if self.lag else 0.0
         self._R = np.diag(self.R)
         self._Rbar = np.kron(np.eye(N), self._R)
-        self._rows = [k * n + i for k in range(N) for i in _TILT]
+        self._rows = np.array([k * n + i for k in range(N) for i in _TILT])
         nz, nr = 4 * N, len(self._rows)
         self._lo = np.concatenate([np.full(nz, p.w_min), np.full(nr, -self.max_tilt)])
         self._hi = np.concatenate([np.full(nz, p.w_max), np.full(nr, self.max_tilt)])
         w_lin, w_quad = default_soft_weight(N, np.diag(self.Q), self._R, self.P)
         self.soft_weight = (w_lin, w_quad)
-        self._solver = QPData(np.eye(nz), np.zeros((nr, nz)), np.ones(nr, bool), w_lin, w_quad)
+        self._qp_data = QPData(np.eye(nz), np.zeros((nr, nz)), np.ones(nr, bool), w_lin, w_quad)
         self._q = np.tile(self.Q, N - 1)[:, None]  # the stage weights of ξ_1 … ξ_{N−1}
 
     def _reset(self, x0: np.ndarray, t0: float) -> None:
         super()._reset(x0, t0)
-        self.backend = DaqpBackend(self._solver, direct=False)
+        self.backend = DaqpBackend(self._qp_data, direct=False)
         self._xs: np.ndarray | None = None  # the trajectory ξ̄_0 … ξ̄_{N−1}
         self._us: np.ndarray | None = None  # and ū_0 … ū_{N−1}
 
