@@ -5,14 +5,13 @@ import inspect
 
 import numpy as np
 import pytest
-import scipy.linalg
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from quadmpc import QuadParams, Quadrotor, zoh
 from quadmpc.errors import ParameterError, ShapeError
 from quadmpc.model import dynamics, linearize, names
-from quadmpc.model.linearize import SUBSYSTEMS, expm_stack, jacobians, subsystem
+from quadmpc.model.linearize import SUBSYSTEMS, jacobians, subsystem, zoh_stack
 
 THESIS = Quadrotor(QuadParams.preset("thesis"))
 CF = Quadrotor(QuadParams.preset("crazyflie").replace(drag=(0.01, 0.02, 0.03)))
@@ -207,12 +206,18 @@ def test_name_tables_are_shared_and_re_exported():
 
 
 @pytest.mark.parametrize("scale", [0.0, 0.05, 0.4, 3.0, 40.0])
-def test_expm_stack_is_the_matrix_exponential(scale):
-    """Against ``scipy.linalg.expm`` matrix by matrix, from the small ``A·Ts`` of a ZOH
-    (no squaring) to norms that need squarings."""
-    M = scale * np.random.default_rng(7).normal(size=(6, 24, 24)) / 24
-    expected = np.array([scipy.linalg.expm(m) for m in M])
-    np.testing.assert_allclose(expm_stack(M), expected, rtol=0, atol=1e-13 * np.abs(expected).max())
+def test_zoh_stack_is_zoh_of_each_model(scale):
+    """Against :func:`zoh` (``scipy.linalg.expm``) model by model, from the small ``A·Ts``
+    of a control tick (no squaring) to norms that need squarings."""
+    rng = np.random.default_rng(7)
+    A = scale * rng.normal(size=(6, 20, 20)) / 20
+    B = scale * rng.normal(size=(6, 20, 4))
+    Ad, Bd = zoh_stack(A, B, 0.5)
+    for k in range(6):
+        Ak, Bk = zoh(A[k], B[k], 0.5)
+        tol = 1e-13 * max(1.0, np.abs(Ak).max(), np.abs(Bk).max())
+        np.testing.assert_allclose(Ad[k], Ak, rtol=0, atol=tol)
+        np.testing.assert_allclose(Bd[k], Bk, rtol=0, atol=tol)
 
 
 def test_jacobians_of_several_points_are_each_points():

@@ -6,10 +6,10 @@ from quadmpc.model.dynamics import Quadrotor, mixing_matrix
 from quadmpc.model.linearize import (
     SUBSYSTEMS,
     Subsystem,
-    expm_stack,
     jacobians,
     subsystem,
     zoh,
+    zoh_stack,
 )
 from quadmpc.model.names import DISTURBANCE_NAMES, INPUT_NAMES, ROTOR_NAMES, STATE_NAMES
 from quadmpc.model.params import QuadParams
@@ -25,10 +25,10 @@ __all__ = [
     "QuadParams",
     "Quadrotor",
     "Subsystem",
-    "expm_stack",
     "jacobians",
     "mixing_matrix",
     "rotor_efficiency",
     "subsystem",
     "zoh",
+    "zoh_stack",
 ]

@@ -58,35 +58,36 @@ def jacobians(params: QuadParams, x: np.ndarray, U: np.ndarray) -> tuple[np.ndar
     st, ct = np.sin(theta), np.cos(theta)
     sp, cp = np.sin(psi), np.cos(psi)
     s = U[..., 0] / m
-    zero, one = np.zeros(lead), np.ones(lead)
     A = np.zeros((*lead, 12, 12))
     B = np.zeros((*lead, 12, 4))
     A[..., 0, 3] = A[..., 1, 4] = A[..., 2, 5] = 1.0
     for i, c in enumerate(params.drag):
         A[..., 3 + i, 3 + i] = -c / m
     # Translational accelerations (F/m)·R·e3.
-    rows = (
-        (-sf * st * cp + cf * sp, cf * ct * cp, -cf * st * sp + sf * cp),
-        (-sf * st * sp - cf * cp, cf * ct * sp, cf * st * cp + sf * sp),
-        (-sf * ct, -cf * st, zero),
-    )
-    for i, row in enumerate(rows):
-        A[..., 3 + i, 6:9] = np.asarray(s)[..., None] * np.stack(row, axis=-1)
-    B[..., 3:6, 0] = np.stack([cf * st * cp + sf * sp, cf * st * sp - sf * cp, cf * ct], -1) / m
+    A[..., 3, 6] = s * (-sf * st * cp + cf * sp)
+    A[..., 3, 7] = s * (cf * ct * cp)
+    A[..., 3, 8] = s * (-cf * st * sp + sf * cp)
+    A[..., 4, 6] = s * (-sf * st * sp - cf * cp)
+    A[..., 4, 7] = s * (cf * ct * sp)
+    A[..., 4, 8] = s * (cf * st * cp + sf * sp)
+    A[..., 5, 6] = s * (-sf * ct)
+    A[..., 5, 7] = s * (-cf * st)
+    B[..., 3, 0] = (cf * st * cp + sf * sp) / m
+    B[..., 4, 0] = (cf * st * sp - sf * cp) / m
+    B[..., 5, 0] = (cf * ct) / m
     # Euler-rate kinematics η̇ = W(φ, θ)·ω (2.28).
     u = sf * q + cf * r
     v = cf * q - sf * r
-    A[..., 6, 6:8] = np.stack([v * st / ct, u / ct**2], -1)
-    A[..., 6, 9:12] = np.stack([one, sf * st / ct, cf * st / ct], -1)
+    A[..., 6, 6], A[..., 6, 7] = v * st / ct, u / ct**2
+    A[..., 6, 9], A[..., 6, 10], A[..., 6, 11] = 1.0, sf * st / ct, cf * st / ct
     A[..., 7, 6] = -u
-    A[..., 7, 10:12] = np.stack([cf, -sf], -1)
-    A[..., 8, 6:8] = np.stack([v / ct, u * st / ct**2], -1)
-    A[..., 8, 10:12] = np.stack([sf / ct, cf / ct], -1)
+    A[..., 7, 10], A[..., 7, 11] = cf, -sf
+    A[..., 8, 6], A[..., 8, 7] = v / ct, u * st / ct**2
+    A[..., 8, 10], A[..., 8, 11] = sf / ct, cf / ct
     # Body rates ω̇ = I⁻¹(τ − ω × Iω) (2.14).
-    A[..., 9, 10:12] = np.stack([(Iy - Iz) * r / Ix, (Iy - Iz) * q / Ix], -1)
-    A[..., 10, 9] = (Iz - Ix) * r / Iy
-    A[..., 10, 11] = (Iz - Ix) * p / Iy
-    A[..., 11, 9:11] = np.stack([(Ix - Iy) * q / Iz, (Ix - Iy) * p / Iz], -1)
+    A[..., 9, 10], A[..., 9, 11] = (Iy - Iz) * r / Ix, (Iy - Iz) * q / Ix
+    A[..., 10, 9], A[..., 10, 11] = (Iz - Ix) * r / Iy, (Iz - Ix) * p / Iy
+    A[..., 11, 9], A[..., 11, 10] = (Ix - Iy) * q / Iz, (Ix - Iy) * p / Iz
     B[..., 9, 1], B[..., 10, 2], B[..., 11, 3] = 1.0 / Ix, 1.0 / Iy, 1.0 / Iz
     return A, B
 
@@ -121,23 +122,38 @@ def zoh(A: object, B: object, Ts: float) -> tuple[np.ndarray, np.ndarray]:
     return E[:n, :n], E[:n, n:]
 
 
-def expm_stack(M: np.ndarray) -> np.ndarray:
-    """The matrix exponential of each matrix of a stack ``(..., n, n)`` in a few batched
-    products: a degree-12 Taylor polynomial of ``M/2^s`` (Horner), squared ``s`` times,
-    ``s`` the smallest with every 1-norm of ``M/2^s`` at most ½ (truncation below 4e-14
-    relative; Moler & Van Loan 2003, method 3). For the small ``A·Ts`` of a ZOH, where
-    ``scipy.linalg.expm`` of a stack costs one Python-level call per matrix."""
-    M = np.asarray(M, dtype=float)
-    norm = float(np.abs(M).sum(axis=-2).max(initial=0.0))
+def zoh_stack(A: np.ndarray, B: np.ndarray, Ts: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`zoh` of each model of a stack, ``A`` ``(..., n, n)`` and ``B`` ``(..., n, m)``
+    (e.g. the nodes of a prediction horizon), in a few batched products.
+
+    The top rows ``[Ad, Bd]`` of ``expm(X)``, ``X = [[A, B], [0, 0]]·Ts``: a degree-12
+    Taylor polynomial of ``X/2^s`` by Horner's rule, squared ``s`` times, ``s`` the smallest
+    with every 1-norm of ``X/2^s`` at most ½ (truncation below 4e-14 relative; Moler &
+    Van Loan 2003, method 3). The zero bottom rows of ``X`` are never formed: a product is
+    ``(n, n)·(n, n + m)``. Where ``scipy.linalg.expm`` of a stack costs one Python-level
+    call per matrix.
+    """
+    XA = np.asarray(A, dtype=float) * Ts
+    XB = np.asarray(B, dtype=float) * Ts
+    n = XA.shape[-1]
+    norm = max(
+        float(np.abs(XA).sum(axis=-2).max(initial=0.0)),
+        float(np.abs(XB).sum(axis=-2).max(initial=0.0)),
+    )
     squarings = max(0, math.ceil(math.log2(norm / 0.5))) if norm > 0.5 else 0
-    X = M / 2.0**squarings
-    eye = np.eye(M.shape[-1])
-    E = eye + X / 12.0
+    XA, XB = XA / 2.0**squarings, XB / 2.0**squarings
+    eye = np.eye(n)
+    T = np.concatenate([eye + XA / 12.0, XB / 12.0], axis=-1)  # [Ad, Bd] of the top rows
     for k in range(11, 0, -1):
-        E = eye + (X @ E) / k
-    for _ in range(squarings):
-        E = E @ E
-    return E
+        T = XA @ T
+        T[..., n:] += XB
+        T /= k
+        T[..., :n] += eye
+    for _ in range(squarings):  # [Ad, Bd]² = [Ad·Ad, Ad·Bd + Bd]
+        Tb = T[..., n:].copy()
+        T = T[..., :n] @ T
+        T[..., n:] += Tb
+    return T[..., :n], T[..., n:]
 
 
 # name → (states, inputs) of the thesis' decoupled subsystems.

@@ -20,7 +20,7 @@ rigid body with the lag's exact rotor trajectory (the integrators by the trapezo
 **Real-time iteration.** One Gauss–Newton SQP step per tick: the trajectory ``(ξ̄_k, ū_k)``
 is the previous tick's solution shifted by one step; at each node the continuous Jacobians
 (:func:`~quadmpc.model.linearize.jacobians`) are discretized by ZOH (all nodes in one
-batched matrix exponential, :func:`~quadmpc.model.linearize.expm_stack`), giving the
+batched matrix exponential, :func:`~quadmpc.model.linearize.zoh_stack`), giving the
 time-varying affine model ``ξ_{k+1} = A_k ξ_k + B_k u_k + e_k`` with
 ``e_k = F(ξ̄_k, ū_k) − A_k ξ̄_k − B_k ū_k``; the measured state enters at ``ξ_0``
 (initial-value embedding). Condensing it (``X = Γ U + h``, computed row block by row
@@ -44,7 +44,7 @@ from quadmpc.control.baselines.central import central_horizon
 from quadmpc.control.baselines.gains import BaselineDesign
 from quadmpc.control.baselines.lqr import TRACKED_INDEX, IntegralLQR
 from quadmpc.control.baselines.settings import BaselineSettings
-from quadmpc.model import Quadrotor, expm_stack, jacobians
+from quadmpc.model import Quadrotor, jacobians, zoh_stack
 from quadmpc.mpc.backends import DaqpBackend, QPData, SolveStatus
 from quadmpc.mpc.linear import default_soft_weight
 from quadmpc.references import ReferenceLike
@@ -98,7 +98,7 @@ class NonlinearMPC(IntegralLQR):
         if self.lag:
             Ac[12:16, 12:16] = -np.eye(4) / self.tau
             Bc[12:16] = np.eye(4) / self.tau
-        self._block = np.zeros((N, n + 4, n + 4))
+        self._block = np.zeros((N, n, n + 4))  # [A_c, B_c] of each node
         self._block[:, :n, :n] = Ac
         self._block[:, :n, n:] = Bc
         self._decay = math.exp(-self.Ts / self.tau) if self.lag else 0.0
@@ -144,8 +144,8 @@ class NonlinearMPC(IntegralLQR):
         return out
 
     def linearize(self, xs: np.ndarray, us: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """ZOH ``(A_k, B_k)`` of the continuous Jacobians at each node (one batched
-        matrix exponential)."""
+        """ZOH ``(A_k, B_k)`` of the continuous Jacobians at each node
+        (:func:`~quadmpc.model.linearize.zoh_stack`)."""
         n, M = self.n, self.quad.M
         block = self._block
         w = xs[:, 12:16] if self.lag else us
@@ -153,8 +153,7 @@ class NonlinearMPC(IntegralLQR):
         block[:, :12, :12] = A12
         rotors = slice(12, 16) if self.lag else slice(n, n + 4)
         block[:, :12, rotors] = B_U @ M
-        E = expm_stack(block * self.Ts)
-        return E[:, :n, :n], E[:, :n, n:]
+        return zoh_stack(block[:, :, :n], block[:, :, n:], self.Ts)
 
     def condense(
         self, xi0: np.ndarray, A: np.ndarray, B: np.ndarray, e: np.ndarray
