@@ -9,6 +9,7 @@ import pytest
 
 from quadmpc import load_scenario, simulate_scenario
 from quadmpc.errors import ConfigError
+from quadmpc.model.frames import euler_to_matrix
 from quadmpc.result import Termination
 
 ROTOR = {"controller.input_bounds": "rotor"}
@@ -192,3 +193,13 @@ def test_crazyflie_circle_with_half_a_rotor_known_detected_unknown():
     assert abs(known_late - free_late) <= 0.05 * free_late  # reconfigured: as if healthy
     assert unknown["rmse_position_after_fault"] > 2.0 * known["rmse_position_after_fault"]
     assert unknown_late > known_late and np.isfinite(unknown["rmse_position_after_fault"])
+
+
+def test_tilt_max_is_the_largest_angle_of_the_body_axis_from_the_vertical():
+    """tilt_max against the body z axis of the rotation matrix (quadmpc.model.frames),
+    over every plant step of a diagonal step (both tilt axes at once)."""
+    res = _fly("thesis-fig-3.9", duration=4.0, log={"rate": "plant"})
+    R = euler_to_matrix(res.x[:, 6:9])
+    expected = float(np.max(np.arccos(np.clip(R[:, 2, 2], -1.0, 1.0))))
+    assert abs(res.metrics["tilt_max"] - expected) <= 1e-9
+    assert res.metrics["tilt_max"] > np.max(np.abs(res.x[:, 6:8]))  # the cone, not the box

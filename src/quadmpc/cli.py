@@ -577,6 +577,7 @@ CONTROLLER_METRICS = (
     "termination",
     "rmse_position",
     "max_error_[xyz]",
+    "tilt_max",
     "saturation_fraction",
     "effort_w_rms",
     "solve_us_median",
@@ -635,8 +636,8 @@ def compare(
     overlay figures, compare.json and the campaign's tables go into the output folder.
 
     --controllers adds one variant per controller (its architecture; a baseline uses the
-    scenario's estimator and design rules) and tabulates position RMSE, max error, rotor
-    saturation, effort, solve time p50/p95 (per control tick, all loops) and how each run
+    scenario's estimator and design rules) and tabulates position RMSE, max error, largest
+    tilt (rad; the constraint every controller is told), rotor saturation, effort, solve time p50/p95 (per control tick, all loops) and how each run
     ended.
 
     Example: quadmpc compare thesis-fig-4.13 --set duration=20

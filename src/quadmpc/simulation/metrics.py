@@ -9,6 +9,8 @@
 * ``violation_<loop>_<name>`` — largest excursion beyond each bound of each MPC loop (0
   when respected): of the plant state for state bounds, of the loop's commanded input for
   input bounds; ``violation_rotor`` of the applied rotor commands beyond their limits;
+* ``tilt_max`` — largest tilt of the body z axis from the vertical, ``arccos(cos φ cos θ)``
+  (rad), of every controller alike (the comparison's constraint column);
 * ``effort_w_rms`` — RMS deviation of the rotor commands from hover;
   ``saturation_fraction`` — share of plant steps with a clipped rotor;
 * ``shortfall_rms_<input>``, ``shortfall_max_<input>`` — commanded (by the loops) minus
@@ -153,6 +155,7 @@ class PlantRateMetrics:
         self._peak = np.zeros(4)
         self._violation = np.zeros(len(self._state_bounds))
         self._rotor_violation = self._effort_sq = 0.0
+        self._tilt_cos = 1.0  # cos of the largest tilt so far
         self._saturated = 0
         self._dist_sq = np.zeros(len(DISTURBANCE_NAMES))
         self._dist_finite = np.ones(len(DISTURBANCE_NAMES), dtype=bool)
@@ -192,6 +195,7 @@ class PlantRateMetrics:
             self._rotor_violation, float(np.max(w - p.w_max)), float(np.max(p.w_min - w))
         )
         self._effort_sq += float(np.sum((w - self._w0) ** 2))
+        self._tilt_cos = min(self._tilt_cos, float(np.min(np.cos(x[:, 6]) * np.cos(x[:, 7]))))
         self._saturated += int(np.count_nonzero(np.any(saturated, axis=1)))
         self._dist_finite &= np.all(np.isfinite(d_est), axis=0)
         self._dist_sq += np.sum((d_est - d_true) ** 2, axis=0)
@@ -221,6 +225,7 @@ class PlantRateMetrics:
         for (name, *_), v in zip(self._state_bounds, self._violation, strict=True):
             m[name] = float(max(0.0, v))
         m["violation_rotor"] = float(max(0.0, self._rotor_violation))
+        m["tilt_max"] = float(np.arccos(np.clip(self._tilt_cos, -1.0, 1.0)))
         m["effort_w_rms"] = float(np.sqrt(self._effort_sq / (4 * n)))
         m["saturation_fraction"] = self._saturated / n
         for i, ch in enumerate(DISTURBANCE_NAMES):
