@@ -53,9 +53,7 @@ def markdown(summary: pd.DataFrame, runs_per: int) -> str:
     """The table in Markdown, the best value of each column in bold."""
     head = ["controller", *(COLUMNS[c][0] for c in summary.columns)]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    best = {
-        c: (summary[c].min() if COLUMNS[c][3] else summary[c].max()) for c in summary.columns
-    }
+    best = {c: (summary[c].min() if COLUMNS[c][3] else summary[c].max()) for c in summary.columns}
     for name, row in summary.iterrows():
         cells = [str(name)]
         for c, v in row.items():

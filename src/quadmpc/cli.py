@@ -637,8 +637,8 @@ def compare(
 
     --controllers adds one variant per controller (its architecture; a baseline uses the
     scenario's estimator and design rules) and tabulates position RMSE, max error, largest
-    tilt (rad; the constraint every controller is told), rotor saturation, effort, solve time p50/p95 (per control tick, all loops) and how each run
-    ended.
+    tilt (rad; the constraint every controller is told), rotor saturation, effort, solve
+    time p50/p95 (per control tick, all loops) and how each run ended.
 
     Example: quadmpc compare thesis-fig-4.13 --set duration=20
     --variant none:controller.estimator.kind=none
