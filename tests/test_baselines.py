@@ -33,7 +33,7 @@ ESO = EstimatorSettings(kind="eso", channels=CHANNELS, use_state=True)
 
 def _settings(kind: str, **changes) -> BaselineSettings:
     return BaselineSettings(
-        kind, estimator=ESO if kind == "ladrc" else EstimatorSettings(), **changes
+        kind, estimator=ESO if kind in ("ladrc", "nladrc") else EstimatorSettings(), **changes
     )
 
 

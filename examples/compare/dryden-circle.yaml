@@ -14,4 +14,5 @@ variants:
   lqr: {controller.architecture: lqr, controller.loops: {}}
   mpc-central: {controller.architecture: mpc-central, controller.loops: {}}
   ladrc: {controller.architecture: ladrc, controller.loops: {}}
+  nladrc: {controller.architecture: nladrc, controller.loops: {}}
 metrics: [rmse_position, "max_error_[xyz]", tilt_max, saturation_fraction, effort_w_rms, solve_us_median, solve_us_p95]

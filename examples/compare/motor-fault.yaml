@@ -15,4 +15,5 @@ variants:
   lqr: {controller.architecture: lqr, controller.faults.knowledge: unknown}
   mpc-central: {controller.architecture: mpc-central, controller.faults.knowledge: unknown}
   ladrc: {controller.architecture: ladrc, controller.faults.knowledge: unknown}
+  nladrc: {controller.architecture: nladrc, controller.faults.knowledge: unknown}
 metrics: [rmse_position, rmse_position_after_fault, "max_error_[xyz]", tilt_max, saturation_fraction, effort_w_rms, solve_us_median, solve_us_p95]

@@ -18,4 +18,5 @@ variants:
   lqr: {controller.architecture: lqr}
   mpc-central: {controller.architecture: mpc-central}
   ladrc: {controller.architecture: ladrc}
+  nladrc: {controller.architecture: nladrc}
 metrics: [rmse_position, "max_error_[xyz]", tilt_max, saturation_fraction, effort_w_rms, solve_us_median, solve_us_p95]

@@ -61,6 +61,7 @@ from quadmpc.control.baselines import (
     BASELINE_KINDS,
     BaselineController,
     BaselineSettings,
+    NonlinearADRC,
     build_baseline,
 )
 from quadmpc.control.design import Design, DesignRules, SensorNoise, design_controller
@@ -440,6 +441,27 @@ def sensor_noise(sensors: SensorSuite) -> SensorNoise:
     )
 
 
+class NonlinearADRCConfig(_Model):
+    """Han's nonlinear parts of the ``nladrc`` baseline
+    (:class:`~quadmpc.control.baselines.NonlinearADRC`)."""
+
+    alpha: tuple[PosFloat, PosFloat] = (0.75, 1.5)
+    """Exponents of ``fal`` on the angle and the rate errors, ``0 < α₁ < 1 < α₂ <= 3``."""
+    delta: PosFloat = 0.02
+    """Half-width of the angle error's linear zone (rad, at most 1)."""
+    td_fraction: PosFloat = 0.5
+    """Tracking differentiator's acceleration limit, a fraction (<= 1) of the rotors'."""
+
+    def settings(self) -> NonlinearADRC:
+        """The :class:`~quadmpc.control.baselines.NonlinearADRC` of this block."""
+        return NonlinearADRC(tuple(self.alpha), self.delta, self.td_fraction)  # type: ignore[arg-type]
+
+    @model_validator(mode="after")
+    def _check(self) -> NonlinearADRCConfig:
+        self.settings()  # a ParameterError names the field
+        return self
+
+
 class BaselineConfig(_Model):
     """Options of a baseline controller (:class:`~quadmpc.control.baselines.BaselineSettings`;
     its estimator is ``controller.estimator``, its design rules ``controller.design.rules``)."""
@@ -452,6 +474,8 @@ class BaselineConfig(_Model):
     """Integrator poles at this fraction of their loop's bandwidth (PID, LQR, central MPC)."""
     horizon: Annotated[int, Field(ge=1, le=200)] | None = None
     """Horizon of the central MPC (steps); default from the design rules."""
+    nonlinear: NonlinearADRCConfig = Field(default_factory=NonlinearADRCConfig)
+    """Han's tracking differentiator and error feedback of ``nladrc``."""
 
 
 _INPUT = InputName
@@ -535,7 +559,9 @@ class ControllerConfig(_Model):
     """The control architecture, its MPC loops and its estimator
     (:class:`~quadmpc.control.ControllerSettings`); loops are merged over the thesis'."""
 
-    architecture: Literal["siso", "cascade", "pid", "se3", "lqr", "mpc-central", "ladrc"] = "siso"
+    architecture: Literal[
+        "siso", "cascade", "pid", "se3", "lqr", "mpc-central", "ladrc", "nladrc"
+    ] = "siso"
     """``siso``: scheme 2 (3.3.2), six SISO loops; ``cascade``: scheme 1 (3.3.1); or a
     baseline without MPC loops (:mod:`quadmpc.control.baselines`): ``pid`` (cascaded PID),
     ``se3`` (geometric), ``lqr`` (12-state LQR with integral action), ``mpc-central``
@@ -602,6 +628,7 @@ class ControllerConfig(_Model):
             max_tilt=self.baseline.max_tilt,
             integral_ratio=self.baseline.integral_ratio,
             horizon=self.baseline.horizon,
+            nonlinear=self.baseline.nonlinear.settings(),
             estimator=self.estimator.settings(),
             rules=rules,
             # BaselineSettings rejects "qp" (a ParameterError naming the field)

@@ -16,9 +16,10 @@ from quadmpc.control.baselines.central import CentralMPC
 from quadmpc.control.baselines.gains import BaselineDesign, baseline_design
 from quadmpc.control.baselines.ladrc import QuadLADRC
 from quadmpc.control.baselines.lqr import IntegralLQR
+from quadmpc.control.baselines.nladrc import QuadNLADRC
 from quadmpc.control.baselines.pid import CascadedPID
 from quadmpc.control.baselines.se3 import GeometricSE3
-from quadmpc.control.baselines.settings import BASELINE_KINDS, BaselineSettings
+from quadmpc.control.baselines.settings import BASELINE_KINDS, BaselineSettings, NonlinearADRC
 from quadmpc.control.design import SensorNoise
 from quadmpc.errors import ParameterError
 from quadmpc.model import QuadParams, Quadrotor
@@ -29,6 +30,7 @@ _CLASSES: dict[str, type[BaselineController]] = {
     "lqr": IntegralLQR,
     "mpc-central": CentralMPC,
     "ladrc": QuadLADRC,
+    "nladrc": QuadNLADRC,
 }
 
 
@@ -56,7 +58,9 @@ __all__ = [
     "CentralMPC",
     "GeometricSE3",
     "IntegralLQR",
+    "NonlinearADRC",
     "QuadLADRC",
+    "QuadNLADRC",
     "baseline_design",
     "build_baseline",
 ]

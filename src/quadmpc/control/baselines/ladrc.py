@@ -35,7 +35,7 @@ from quadmpc.control.baselines.base import (
 from quadmpc.control.baselines.gains import BaselineDesign
 from quadmpc.control.baselines.settings import BaselineSettings
 from quadmpc.model import Quadrotor
-from quadmpc.references import ReferenceLike
+from quadmpc.references import ReferenceLike, ReferenceSample
 
 
 def pd_gains(omega: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
@@ -59,19 +59,28 @@ class QuadLADRC(BaselineController):
     def _reset(self, x0: np.ndarray, t0: float) -> None:
         """Nothing of its own: the observers are the estimator's."""
 
-    def _compute(
-        self, t: float, x: np.ndarray, reference: ReferenceLike
-    ) -> tuple[np.ndarray, np.ndarray, TickOutcome]:
-        r = self.window(reference, t)
-        f = np.nan_to_num(self.estimator.accel)
+    def translation(
+        self, r: ReferenceSample, x: np.ndarray, f: np.ndarray, R: np.ndarray
+    ) -> tuple[float, np.ndarray]:
+        """The x, y, z law (module docstring): the collective thrust and the attitude
+        setpoint for the reference window ``r``, the state ``x``, the disturbance estimates
+        ``f`` and the attitude ``R``."""
         a = (
             self.kp_pos * (r.pos[0] - x[0:3])
             + self.kd_pos * (r.vel[0] - x[3:6])
             + r.acc[0]
             - f[0:3]
         )
-        R = rotation(x[6], x[7], x[8])
         thrust, Rd, _, _ = self.thrust_vector(a, R, float(r.yaw[0]))
+        return thrust, Rd
+
+    def _compute(
+        self, t: float, x: np.ndarray, reference: ReferenceLike
+    ) -> tuple[np.ndarray, np.ndarray, TickOutcome]:
+        r = self.window(reference, t)
+        f = np.nan_to_num(self.estimator.accel)
+        R = rotation(x[6], x[7], x[8])
+        thrust, Rd = self.translation(r, x, f, R)
         rate_d = np.array([0.0, 0.0, float(r.yaw_rate[0])])
         alpha = -self.kp_att * attitude_error(R, Rd) + self.kd_att * (rate_d - x[9:12]) - f[3:6]
         U = np.concatenate([[thrust], self.inertia * alpha])

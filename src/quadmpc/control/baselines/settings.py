@@ -10,10 +10,45 @@ from quadmpc.control.design import DesignRules
 from quadmpc.control.settings import EstimatorSettings
 from quadmpc.errors import ParameterError
 
-BaselineKind = Literal["pid", "se3", "lqr", "mpc-central", "ladrc"]
-BASELINE_KINDS: tuple[str, ...] = ("pid", "se3", "lqr", "mpc-central", "ladrc")
+BaselineKind = Literal["pid", "se3", "lqr", "mpc-central", "ladrc", "nladrc"]
+BASELINE_KINDS: tuple[str, ...] = ("pid", "se3", "lqr", "mpc-central", "ladrc", "nladrc")
 """The baselines: cascaded PID, geometric SE(3), LQR with integral action, centralized
-linear MPC on the 12-state model, LADRC on every channel."""
+linear MPC on the 12-state model, LADRC on every channel, and LADRC with Han's nonlinear
+tracking differentiator and error feedback on the attitude channels."""
+
+
+@dataclass(frozen=True)
+class NonlinearADRC:
+    """Han's nonlinear parts of the ``nladrc`` baseline
+    (:mod:`quadmpc.control.baselines.nladrc`).
+
+    Attributes
+    ----------
+    alpha : tuple of float
+        ``(α₁, α₂)``: the exponents of ``fal`` on the angle and the rate errors, Han's
+        ``0 < α₁ < 1 < α₂``.
+    delta : float
+        Half-width of the linear zone of the angle error (rad); the rate error's is the
+        loop bandwidth times it.
+    td_fraction : float
+        The tracking differentiator's acceleration limit as a fraction of the rotors'
+        single-axis angular acceleration at hover (0 < fraction <= 1).
+    """
+
+    alpha: tuple[float, float] = (0.75, 1.5)
+    delta: float = 0.02
+    td_fraction: float = 0.5
+
+    def __post_init__(self) -> None:
+        a1, a2 = self.alpha
+        if not (0.0 < a1 < 1.0 < a2 <= 3.0):
+            raise ParameterError(f"alpha: expected 0 < α₁ < 1 < α₂ <= 3, got {list(self.alpha)}")
+        if not (math.isfinite(self.delta) and 0.0 < self.delta <= 1.0):
+            raise ParameterError(f"delta: expected 0 < δ <= 1 rad, got {self.delta!r}")
+        if not (0.0 < self.td_fraction <= 1.0):
+            raise ParameterError(
+                f"td_fraction: expected 0 < fraction <= 1, got {self.td_fraction!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -37,6 +72,8 @@ class BaselineSettings:
         kalman on every channel (its disturbance estimates).
     rules : DesignRules
         The design constants the default gains come from.
+    nonlinear : NonlinearADRC
+        Han's nonlinear parts (``nladrc`` only).
     mixer, log_limit, timing
         As :class:`~quadmpc.control.ControllerSettings`.
     """
@@ -48,6 +85,7 @@ class BaselineSettings:
     horizon: int | None = None
     estimator: EstimatorSettings = field(default_factory=EstimatorSettings)
     rules: DesignRules = field(default_factory=DesignRules)
+    nonlinear: NonlinearADRC = field(default_factory=NonlinearADRC)
     mixer: Literal["clip", "priority"] = "clip"
     log_limit: int | None = None
     timing: Literal["strict", "lenient"] = "strict"
@@ -70,7 +108,7 @@ class BaselineSettings:
         est = self.estimator
         if est.kind == "luenberger":
             raise ParameterError("estimator.kind: 'luenberger' needs MPC loops; use eso or kalman")
-        if self.kind == "ladrc" and (est.kind == "none" or len(est.channels) < 6):
+        if self.kind in ("ladrc", "nladrc") and (est.kind == "none" or len(est.channels) < 6):
             raise ParameterError(
                 "estimator: LADRC needs the disturbance of every channel: kind eso or kalman "
                 "with channels [x, y, z, phi, theta, psi]"
