@@ -1,10 +1,21 @@
-"""Shared fixtures: every preset, built and flown once per test session."""
+"""Shared fixtures: every preset, built and flown once per test session; the property
+tests' profile."""
 
 from __future__ import annotations
 
+import os
+
 import pytest
+from hypothesis import settings
 
 import quadmpc
+
+# The property tests draw the same examples on every run, so that a red run means a change
+# and not an unlucky draw; QUADMPC_HYPOTHESIS=explore draws new ones (and keeps failures in
+# the local example database).
+settings.register_profile("fixed", derandomize=True, database=None)
+settings.register_profile("explore")
+settings.load_profile("explore" if os.environ.get("QUADMPC_HYPOTHESIS") == "explore" else "fixed")
 
 
 @pytest.fixture(scope="session")
