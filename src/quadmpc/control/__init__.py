@@ -21,6 +21,7 @@ from quadmpc.control.architectures import (
 )
 from quadmpc.control.base import Command, Controller, LoopInfo
 from quadmpc.control.loops import LOOP_OUTPUTS, LOOP_SUBSYSTEM, input_limits
+from quadmpc.control.path_following import PathFollower
 from quadmpc.control.settings import (
     CHANNELS,
     LOOP_NAMES,
@@ -51,6 +52,7 @@ __all__ = [
     "LoopInfo",
     "LoopSettings",
     "LuenbergerSettings",
+    "PathFollower",
     "QuadController",
     "SISOController",
     "build_controller",

@@ -52,6 +52,7 @@ from quadmpc.control import (
     KalmanSettings,
     LoopSettings,
     LuenbergerSettings,
+    PathFollower,
     QuadController,
     build_controller,
     settings_to_dict,
@@ -733,7 +734,10 @@ class QuadrotorScenario(_Model):
     sensors: SensorsConfig = Field(default_factory=SensorsConfig)
     controller: ControllerConfig = Field(default_factory=lambda: ControllerConfig(loops={}))
     reference: FreeForm
-    """``kind`` plus that kind's parameters (see :mod:`quadmpc.references`)."""
+    """``kind`` plus that kind's parameters (see :mod:`quadmpc.references`); a ``path``
+    also takes ``follow`` (``time``: track its schedule, the default; ``path``: path
+    following, :class:`~quadmpc.control.PathFollower`) and ``lookahead`` (m, > 0, default
+    0.1: the path follower's largest lead; kept but unused with ``follow: time``)."""
     disturbances: Annotated[list[FreeForm], Field(max_length=100)] = Field(default_factory=list)
     """Each ``kind`` plus parameters (see :mod:`quadmpc.simulation.disturbances`)."""
     initial: InitialConfig = Field(default_factory=InitialConfig)
@@ -797,6 +801,7 @@ class QuadrotorScenario(_Model):
                 ) from None
         _can_hover(self.plant_params(), self.plant.mismatch, "plant.mismatch", "the plant")
         self.make_reference()
+        self.path_following()
         self.make_disturbances()
         if self.controller.is_baseline:
             try:
@@ -841,21 +846,51 @@ class QuadrotorScenario(_Model):
         """The simulated vehicle with its faults."""
         return Plant(self.plant_params(), [f.fault() for f in self.faults])
 
-    def make_controller(self) -> QuadController | BaselineController:
+    def make_controller(self) -> QuadController | BaselineController | PathFollower:
         """The controller, designed for the nominal vehicle (a baseline's gains capped by
-        the sensors' latency as the MPC design's are)."""
+        the sensors' latency as the MPC design's are), wrapped in a
+        :class:`~quadmpc.control.PathFollower` for ``reference.follow: path``."""
+        controller: QuadController | BaselineController
         if self.controller.is_baseline:
-            return build_baseline(
+            controller = build_baseline(
                 self.vehicle.params(),
                 self.controller.baseline_settings(),
                 sensor_noise(self.sensors.suite()),
             )
-        faults = [f.fault() for f in self.faults]
-        return build_controller(self.vehicle.params(), self.controller.settings(faults))
+        else:
+            faults = [f.fault() for f in self.faults]
+            controller = build_controller(self.vehicle.params(), self.controller.settings(faults))
+        lookahead = self.path_following()
+        return controller if lookahead is None else PathFollower(controller, lookahead=lookahead)
+
+    def path_following(self) -> float | None:
+        """The path follower's ``lookahead`` (m) for ``reference.follow: path``, else None."""
+        follow = self.reference.get("follow", "time")
+        lookahead = self.reference.get("lookahead")
+        if follow not in ("time", "path"):
+            raise ValueError(
+                f"reference.follow: expected 'time' or 'path', got {short_repr(follow)}"
+            )
+        if "follow" in self.reference and self.reference.get("kind") != "path":
+            raise ValueError(
+                f"reference.follow: only a path reference (kind 'path') has it, got kind "
+                f"{short_repr(self.reference.get('kind'))}"
+            )
+        if lookahead is not None and (
+            isinstance(lookahead, bool)
+            or not isinstance(lookahead, int | float)
+            or not 0 < lookahead < math.inf
+        ):
+            got = short_repr(lookahead)
+            raise ValueError(f"reference.lookahead: expected a positive distance (m), got {got}")
+        if follow == "time":
+            return None
+        return 0.1 if lookahead is None else float(lookahead)
 
     def make_reference(self) -> ReferenceLike:
-        """Build the reference object described by ``reference``."""
-        params = dict(self.reference)
+        """Build the reference object described by ``reference`` (without ``follow`` and
+        ``lookahead``: :meth:`path_following`)."""
+        params = {k: v for k, v in self.reference.items() if k not in ("follow", "lookahead")}
         kind = params.pop("kind", None)
         if kind is None:
             raise ValueError("reference.kind: missing")

@@ -20,6 +20,7 @@ from quadmpc.references.analytic import (
 )
 from quadmpc.references.base import Reference, ReferenceLike, ReferenceSample
 from quadmpc.references.flatness import state_on_reference
+from quadmpc.references.path import PathLike, PolylinePath, advance
 from quadmpc.references.sampled import FunctionReference, SampledReference
 
 __all__ = [
@@ -28,6 +29,8 @@ __all__ = [
     "FigureEight",
     "FunctionReference",
     "Helix",
+    "PathLike",
+    "PolylinePath",
     "PseudoSine",
     "Reference",
     "ReferenceLike",
@@ -35,6 +38,7 @@ __all__ = [
     "SampledReference",
     "Step",
     "Waypoints",
+    "advance",
     "make_reference",
     "state_on_reference",
 ]

@@ -32,6 +32,9 @@ against the ±10° limits of Table 3.3):
     Lemniscate of Gerono ``x = A_x·sin θ``, ``y = A_y·sin 2θ`` after the same climb and entry.
 ``waypoints``
     Minimum-jerk (quintic) segments between waypoints, at rest at each waypoint (C²).
+``path``
+    Waypoints joined by lines with arc-rounded corners, flown at a commanded speed with
+    acceleration-limited start, stop and corners (:mod:`quadmpc.references.path`); C¹ only.
 
 Smoothness: all transitions use the quintic smoothstep ``s(u) = 10u³ − 15u⁴ + 6u⁵``
 (``s(0) = 0``, ``s(1) = 1``, ``s'`` and ``s''`` zero at both ends), which is the
@@ -56,6 +59,7 @@ from quadmpc._validate import as_array, build_kind, positive
 from quadmpc.errors import ParameterError, ShapeError
 from quadmpc.references.base import Arrays5 as _Arrays5
 from quadmpc.references.base import Reference
+from quadmpc.references.path import PolylinePath
 
 
 def _smoothstep(u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -619,7 +623,10 @@ class Waypoints(Reference):
 
 
 REFERENCE_KINDS: MappingProxyType[str, type[Reference]] = MappingProxyType(
-    {cls.kind: cls for cls in (Step, PseudoSine, Circle, Helix, FigureEight, Waypoints)}
+    {
+        cls.kind: cls
+        for cls in (Step, PseudoSine, Circle, Helix, FigureEight, Waypoints, PolylinePath)
+    }
 )
 """Reference kinds by name, as accepted by :func:`make_reference`."""
 
@@ -631,7 +638,7 @@ def make_reference(kind: str, **params: Any) -> Reference:
     ----------
     kind : str
         One of :data:`REFERENCE_KINDS`: ``step``, ``pseudo-sine``, ``circle``, ``helix``,
-        ``figure-eight``, ``waypoints``.
+        ``figure-eight``, ``waypoints``, ``path``.
     **params
         Keyword parameters of that kind's class; unset ones take their defaults.
 

@@ -6,6 +6,12 @@
   ``rmse_position`` — RMS of the 3-D position error;
 * for step references, per stepped axis: ``overshoot_pct_<axis>`` and
   ``settling_time_<axis>`` (2 % band of the step, s after the step; ``inf`` if never);
+* for path references (:class:`~quadmpc.references.PathLike`, either way it is followed):
+  ``cross_track_rms``, ``cross_track_max`` — distance (m) from the vehicle to the nearest
+  point of the geometric path (not to the scheduled point); ``path_progress`` — fraction
+  of the path's length completed at the end; ``progress_lag_rms``, ``progress_lag_max`` —
+  the scheduled arc length minus the vehicle's progress (m; negative when ahead), the
+  progress being the monotone closest-point search of :func:`~quadmpc.references.advance`;
 * ``violation_<loop>_<name>`` — largest excursion beyond each bound of each MPC loop (0
   when respected): of the plant state for state bounds, of the loop's commanded input for
   input bounds; ``violation_rotor`` of the applied rotor commands beyond their limits;
@@ -40,6 +46,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from quadmpc.model import DISTURBANCE_NAMES, INPUT_NAMES, STATE_NAMES, QuadParams, Quadrotor
+from quadmpc.references import PathLike, advance
 
 if TYPE_CHECKING:
     from quadmpc.simulation.result import SimResult
@@ -106,6 +113,44 @@ class _StepTracker:
         return {"overshoot_pct": overshoot, "settling_time": settling}
 
 
+class _PathTracker:
+    """Cross-track error and progress along a path, fed the plant steps in time order."""
+
+    _BLOCK = 2000  # points measured against every piece of the path at once
+
+    def __init__(self, path: PathLike) -> None:
+        self._path = path
+        self._s = 0.0  # progress reached
+        self._n = 0
+        self._cross_sq = self._cross_max = self._lag_sq = 0.0
+        self._lag_max = -math.inf
+
+    def add(self, t: np.ndarray, pos: np.ndarray) -> None:
+        """Times ``t`` (n,) and positions ``pos`` (n, 3), continuing the last ones."""
+        cross = np.concatenate(
+            [self._path.project(pos[i : i + self._BLOCK])[1] for i in range(0, len(t), self._BLOCK)]
+        )
+        progress = advance(self._path, pos, self._s)
+        self._s = float(progress[-1])
+        lag = self._path.arc_length(t) - progress
+        self._n += t.size
+        self._cross_sq += float(np.sum(cross**2))
+        self._cross_max = max(self._cross_max, float(np.max(cross)))
+        self._lag_sq += float(np.sum(lag**2))
+        self._lag_max = max(self._lag_max, float(np.max(lag)))
+
+    def metrics(self) -> dict[str, float]:
+        """``cross_track_rms``, ``cross_track_max``, ``path_progress``, ``progress_lag_rms``,
+        ``progress_lag_max`` (module docstring)."""
+        return {
+            "cross_track_rms": math.sqrt(self._cross_sq / self._n),
+            "cross_track_max": self._cross_max,
+            "path_progress": self._s / self._path.length,
+            "progress_lag_rms": math.sqrt(self._lag_sq / self._n),
+            "progress_lag_max": self._lag_max,
+        }
+
+
 def step_response(t: np.ndarray, y: np.ndarray, r: np.ndarray) -> dict[str, float] | None:
     """Overshoot (%) and 2 % settling time of the last step of ``r`` in the signal ``y``.
 
@@ -132,13 +177,23 @@ class PlantRateMetrics:
         The controller's loops, for the bounds on plant states.
     step : bool
         The reference is a step: also overshoot and settling time per axis.
+    path : PathLike, optional
+        The reference is a path: also cross-track error and progress along it.
     """
 
     #: The arguments of :meth:`add`, in order: :class:`~quadmpc.simulation.SimResult` fields.
     FIELDS = ("x", "ref_pos", "ref_yaw", "w", "saturated", "d_true", "d_est", "U", "U_cmd")
 
-    def __init__(self, params: QuadParams, loop_info: Mapping[str, Any], *, step: bool) -> None:
+    def __init__(
+        self,
+        params: QuadParams,
+        loop_info: Mapping[str, Any],
+        *,
+        step: bool,
+        path: PathLike | None = None,
+    ) -> None:
         self._params = params
+        self._path = None if path is None else _PathTracker(path)
         self._w0 = Quadrotor(params).hover()[1]
         self._state_bounds = [
             (f"violation_{loop}_{name}", STATE_NAMES.index(name), lo, hi)
@@ -184,6 +239,8 @@ class PlantRateMetrics:
         np.maximum(self._peak, np.max(np.abs(err), axis=0), out=self._peak)
         for tracker, i in zip(self._steps, range(3), strict=False):
             tracker.add(t, x[:, i], ref_pos[:, i])
+        if self._path is not None:
+            self._path.add(t, x[:, 0:3])
         for j, (_, col, lo, hi) in enumerate(self._state_bounds):
             v = x[:, col]
             self._violation[j] = max(self._violation[j], np.max(v - hi), np.max(lo - v))
@@ -218,6 +275,8 @@ class PlantRateMetrics:
             if sr is not None:
                 m[f"overshoot_pct_{ax}"] = sr["overshoot_pct"]
                 m[f"settling_time_{ax}"] = sr["settling_time"]
+        if self._path is not None:
+            m.update(self._path.metrics())
         for (name, *_), v in zip(self._state_bounds, self._violation, strict=True):
             m[name] = float(max(0.0, v))
         m["violation_rotor"] = float(max(0.0, self._rotor_violation))

@@ -35,7 +35,7 @@ from quadmpc.control import Controller
 from quadmpc.control.base import NOMINAL
 from quadmpc.errors import ParameterError
 from quadmpc.model import QuadParams, Quadrotor
-from quadmpc.references import ReferenceLike
+from quadmpc.references import PathLike, ReferenceLike
 from quadmpc.result import Termination
 from quadmpc.simulation.metrics import PlantRateMetrics
 from quadmpc.simulation.plant import Plant
@@ -323,7 +323,10 @@ def _simulate(
         else sensors.sampler(dt, np.random.default_rng(seeds[len(disturbances)]))
     )
     stats = PlantRateMetrics(
-        plant.params, controller.loop_info(), step=getattr(reference, "kind", "") == "step"
+        plant.params,
+        controller.loop_info(),
+        step=getattr(reference, "kind", "") == "step",
+        path=reference if isinstance(reference, PathLike) else None,
     )
 
     # Full-rate buffers over a window of the plant grid: row i is plant step base + i. The
