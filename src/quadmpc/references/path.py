@@ -39,7 +39,7 @@ import numpy as np
 
 from quadmpc._validate import as_array, positive
 from quadmpc.errors import ParameterError
-from quadmpc.references.base import Arrays5, Reference
+from quadmpc.references.base import Arrays5, Reference, ReferenceLike
 
 PROFILE_STEP = 0.005
 """Largest grid step (m) of the speed profile along the path."""
@@ -50,7 +50,7 @@ _STRAIGHT = 1e-9  # rad: a turn below this is no corner
 
 
 @runtime_checkable
-class PathLike(Protocol):
+class PathLike(ReferenceLike, Protocol):
     """A reference that is a geometric path flown on a schedule (what path following and
     the path metrics need).
 
