@@ -15,11 +15,12 @@ i-th disturbance drawing from ``np.random.SeedSequence(seed).spawn(n + 1)[i]`` a
 :func:`quadmpc.simulation.simulate` does, added as world accelerations ``d[0:3]`` and body
 angular accelerations ``d[3:6]``.
 
-Run it as ``python examples/embed_quaternion_plant.py [--duration 40] [--on-circle]``:
-the Fig. 4.13 circle under random wind with the controller of the
+Run it as ``python examples/embed_quaternion_plant.py [--duration 40] [--on-circle]
+[--controller pid]``: the Fig. 4.13 circle under random wind with the controller of the
 ``thesis-fig-4.13-preview`` preset (SISO MPC, scheme 2, with reference preview, ESOs on
-z, φ, θ, ψ); ``--on-circle`` starts on the circle at full speed, the state built from the
-reference by differential flatness (:func:`quadmpc.references.state_on_reference`).
+z, φ, θ, ψ), or a baseline built for the vehicle (``--controller``); ``--on-circle``
+starts on the circle at full speed, the state built from the reference by differential
+flatness (:func:`quadmpc.references.state_on_reference`).
 """
 
 from __future__ import annotations
@@ -31,7 +32,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadmpc.control import ControllerSettings, QuadController, build_controller
+from quadmpc.control import Controller, ControllerSettings, QuadController, build_controller
+from quadmpc.control.baselines import BASELINE_KINDS, BaselineSettings, build_baseline
+from quadmpc.control.settings import CHANNELS, EstimatorSettings
 from quadmpc.model import QuadParams
 from quadmpc.model.frames import state_from_rigid_body, state_to_rigid_body
 from quadmpc.references import ReferenceLike, make_reference, state_on_reference
@@ -60,6 +63,13 @@ def fig_4_13_controller(vehicle: QuadParams) -> QuadController:
     """The controller of the ``thesis-fig-4.13-preview`` preset, without a scenario: the
     thesis' SISO loops with reference preview and discrete ESOs on z, φ, θ, ψ."""
     return build_controller(vehicle, ControllerSettings.thesis("siso", estimator="eso"))
+
+
+def baseline_controller(vehicle: QuadParams, kind: str) -> Controller:
+    """A baseline (``pid``, ``se3``, … of :data:`quadmpc.control.baselines.BASELINE_KINDS`)
+    built for ``vehicle``, its gains from the vehicle, with ESOs on all six channels."""
+    estimator = EstimatorSettings(kind="eso", channels=CHANNELS, use_state=True)
+    return build_baseline(vehicle, BaselineSettings(kind, estimator=estimator))  # type: ignore[arg-type]
 
 
 class QuaternionQuadrotor:
@@ -160,6 +170,7 @@ def fly(
     call_period: float = CALL_PERIOD,
     disturbances: Sequence[Disturbance] | None = None,
     seed: int = 1,
+    controller: Controller | None = None,
 ) -> Flight:
     """Fly the Fig. 4.13 controller on :class:`QuaternionQuadrotor` from a hand-written loop.
 
@@ -180,10 +191,12 @@ def fly(
         ``()`` for still air.
     seed : int
         Seed of the disturbances (the built-in simulator's convention).
+    controller : Controller, optional
+        Any quadmpc controller for the thesis vehicle; default :func:`fig_4_13_controller`.
     """
     vehicle = QuadParams.preset("thesis")
     plant = QuaternionQuadrotor(vehicle)
-    controller = fig_4_13_controller(vehicle)
+    controller = fig_4_13_controller(vehicle) if controller is None else controller
     reference = fig_4_13_circle() if reference is None else reference
     n = round(duration / PLANT_STEP)
     per_call = round(call_period / PLANT_STEP)
@@ -220,14 +233,21 @@ def main(argv: Sequence[str] | None = None) -> Flight:
     parser.add_argument(
         "--on-circle", action="store_true", help="start on the circle at full speed"
     )
+    parser.add_argument(
+        "--controller",
+        choices=["mpc", *BASELINE_KINDS],
+        default="mpc",
+        help="the Fig. 4.13 MPC or a baseline built for the vehicle",
+    )
     args = parser.parse_args(argv)
     reference = fig_4_13_circle(on_circle=args.on_circle)
     vehicle = QuadParams.preset("thesis")
     x0 = state_on_reference(reference, 0.0, vehicle) if args.on_circle else None
-    flight = fly(args.duration, reference=reference, x0=x0)
+    ctrl = None if args.controller == "mpc" else baseline_controller(vehicle, args.controller)
+    flight = fly(args.duration, reference=reference, x0=x0, controller=ctrl)
     print(
-        f"quaternion plant, {args.duration:g} s: RMSE {100 * flight.rmse:.2f} cm, "
-        f"largest error {100 * flight.error.max():.2f} cm"
+        f"quaternion plant, {args.controller}, {args.duration:g} s: "
+        f"RMSE {100 * flight.rmse:.2f} cm, largest error {100 * flight.error.max():.2f} cm"
     )
     return flight
 

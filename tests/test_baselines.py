@@ -27,6 +27,7 @@ from quadmpc.control.settings import CHANNELS, EstimatorSettings
 from quadmpc.errors import ConfigError, ParameterError
 from quadmpc.model import QuadParams, Quadrotor
 from quadmpc.references import make_reference
+from quadmpc.simulation import make_disturbance
 
 ESO = EstimatorSettings(kind="eso", channels=CHANNELS, use_state=True)
 
@@ -205,3 +206,40 @@ def test_baselines_fly_the_realistic_presets(preset, kind):
     res = load_scenario(preset, {"duration": 4.0, "controller.architecture": kind}).run()
     assert res.termination.value == "completed", res.message
     assert res.metrics["rmse_position"] < 0.5
+
+
+@pytest.fixture(scope="module")
+def embedding():
+    """The embedding example (a quaternion plant in a hand-written loop) as a module."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "embed_quaternion_plant.py"
+    spec = importlib.util.spec_from_file_location("embed_quaternion_plant", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize("kind", BASELINE_KINDS)
+def test_conformance_contract_bounds_determinism_and_embedding(kind, embedding):
+    """The controller conformance suite of issue 13 for every baseline: built without a
+    scenario it flies the embedding example's quaternion plant (the thesis vehicle, its
+    own 100 Hz loop, random wind) through the climb; the simulator's flight of the same
+    parts in random wind is finite, within the rotor limits on every tick, and identical
+    for one seed."""
+    thesis = QuadParams.preset("thesis")
+    flight = embedding.fly(3.0, controller=embedding.baseline_controller(thesis, kind))
+    assert np.all(np.isfinite(flight.position)) and flight.rmse < 0.3
+    ref = make_reference("step", start=(0.0, 0.0, 0.0), target=(0.5, 0.5, 1.0), time=0.5)
+
+    def run():
+        ctrl = embedding.baseline_controller(thesis, kind)
+        wind = [make_disturbance("random-wind")]
+        return simulate(thesis, ctrl, ref, disturbances=wind, duration=2.0, dt=0.001, seed=3)
+
+    first, again = run(), run()
+    np.testing.assert_array_equal(first.x, again.x)
+    np.testing.assert_array_equal(first.w, again.w)
+    assert np.all(np.isfinite(first.x)) and np.all(np.isfinite(first.w))
+    assert first.w.min() >= thesis.w_min and first.w.max() <= thesis.w_max

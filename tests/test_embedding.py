@@ -155,4 +155,4 @@ def test_the_example_loop_refuses_an_incompatible_call_period(example):
 def test_the_example_runs_from_the_command_line(example, capsys):
     flight = example.main(["--duration", "0.2", "--on-circle"])
     assert flight.t[-1] == pytest.approx(0.2)
-    assert "quaternion plant, 0.2 s: RMSE" in capsys.readouterr().out
+    assert "quaternion plant, mpc, 0.2 s: RMSE" in capsys.readouterr().out
