@@ -52,6 +52,7 @@ from quadmpc.control import (
     KalmanSettings,
     LoopSettings,
     LuenbergerSettings,
+    PathFollower,
     QuadController,
     build_controller,
     settings_to_dict,
@@ -61,6 +62,7 @@ from quadmpc.control.baselines import (
     BASELINE_KINDS,
     BaselineController,
     BaselineSettings,
+    NonlinearADRC,
     build_baseline,
 )
 from quadmpc.control.design import Design, DesignRules, SensorNoise, design_controller
@@ -440,6 +442,27 @@ def sensor_noise(sensors: SensorSuite) -> SensorNoise:
     )
 
 
+class NonlinearADRCConfig(_Model):
+    """Han's nonlinear parts of the ``nladrc`` baseline
+    (:class:`~quadmpc.control.baselines.NonlinearADRC`)."""
+
+    alpha: tuple[PosFloat, PosFloat] = (0.75, 1.5)
+    """Exponents of ``fal`` on the angle and the rate errors, ``0 < α₁ < 1 < α₂ <= 3``."""
+    delta: PosFloat = 0.02
+    """Half-width of the angle error's linear zone (rad, at most 1)."""
+    td_fraction: PosFloat = 0.5
+    """Tracking differentiator's acceleration limit, a fraction (<= 1) of the rotors'."""
+
+    def settings(self) -> NonlinearADRC:
+        """The :class:`~quadmpc.control.baselines.NonlinearADRC` of this block."""
+        return NonlinearADRC(tuple(self.alpha), self.delta, self.td_fraction)  # type: ignore[arg-type]
+
+    @model_validator(mode="after")
+    def _check(self) -> NonlinearADRCConfig:
+        self.settings()  # a ParameterError names the field
+        return self
+
+
 class BaselineConfig(_Model):
     """Options of a baseline controller (:class:`~quadmpc.control.baselines.BaselineSettings`;
     its estimator is ``controller.estimator``, its design rules ``controller.design.rules``)."""
@@ -453,6 +476,8 @@ class BaselineConfig(_Model):
     nonlinear MPC)."""
     horizon: Annotated[int, Field(ge=1, le=200)] | None = None
     """Horizon of the central and nonlinear MPCs (steps); default from the design rules."""
+    nonlinear: NonlinearADRCConfig = Field(default_factory=NonlinearADRCConfig)
+    """Han's tracking differentiator and error feedback of ``nladrc``."""
 
 
 _INPUT = InputName
@@ -537,13 +562,14 @@ class ControllerConfig(_Model):
     (:class:`~quadmpc.control.ControllerSettings`); loops are merged over the thesis'."""
 
     architecture: Literal[
-        "siso", "cascade", "pid", "se3", "lqr", "mpc-central", "ladrc", "nmpc"
+        "siso", "cascade", "pid", "se3", "lqr", "mpc-central", "ladrc", "nladrc", "nmpc"
     ] = "siso"
     """``siso``: scheme 2 (3.3.2), six SISO loops; ``cascade``: scheme 1 (3.3.1); or a
     baseline without MPC loops (:mod:`quadmpc.control.baselines`): ``pid`` (cascaded PID),
     ``se3`` (geometric), ``lqr`` (12-state LQR with integral action), ``mpc-central``
-    (one linear MPC on the 12-state model), ``ladrc`` (LADRC on every channel), ``nmpc``
-    (nonlinear MPC on the full model, one real-time iteration per tick)."""
+    (one linear MPC on the 12-state model), ``ladrc`` (LADRC on every channel), ``nladrc``
+    (LADRC with Han's nonlinear parts on the attitude channels), ``nmpc`` (nonlinear MPC on
+    the full model, one real-time iteration per tick)."""
     baseline: BaselineConfig = Field(default_factory=BaselineConfig)
     """Options of a baseline ``architecture``."""
     loops: dict[str, LoopConfig]
@@ -606,6 +632,7 @@ class ControllerConfig(_Model):
             max_tilt=self.baseline.max_tilt,
             integral_ratio=self.baseline.integral_ratio,
             horizon=self.baseline.horizon,
+            nonlinear=self.baseline.nonlinear.settings(),
             estimator=self.estimator.settings(),
             rules=rules,
             # BaselineSettings rejects "qp" (a ParameterError naming the field)
@@ -737,7 +764,10 @@ class QuadrotorScenario(_Model):
     sensors: SensorsConfig = Field(default_factory=SensorsConfig)
     controller: ControllerConfig = Field(default_factory=lambda: ControllerConfig(loops={}))
     reference: FreeForm
-    """``kind`` plus that kind's parameters (see :mod:`quadmpc.references`)."""
+    """``kind`` plus that kind's parameters (see :mod:`quadmpc.references`); a ``path``
+    also takes ``follow`` (``time``: track its schedule, the default; ``path``: path
+    following, :class:`~quadmpc.control.PathFollower`) and ``lookahead`` (m, > 0, default
+    0.1: the path follower's largest lead; kept but unused with ``follow: time``)."""
     disturbances: Annotated[list[FreeForm], Field(max_length=100)] = Field(default_factory=list)
     """Each ``kind`` plus parameters (see :mod:`quadmpc.simulation.disturbances`)."""
     initial: InitialConfig = Field(default_factory=InitialConfig)
@@ -801,6 +831,7 @@ class QuadrotorScenario(_Model):
                 ) from None
         _can_hover(self.plant_params(), self.plant.mismatch, "plant.mismatch", "the plant")
         self.make_reference()
+        self.path_following()
         self.make_disturbances()
         if self.controller.is_baseline:
             try:
@@ -845,21 +876,51 @@ class QuadrotorScenario(_Model):
         """The simulated vehicle with its faults."""
         return Plant(self.plant_params(), [f.fault() for f in self.faults])
 
-    def make_controller(self) -> QuadController | BaselineController:
+    def make_controller(self) -> QuadController | BaselineController | PathFollower:
         """The controller, designed for the nominal vehicle (a baseline's gains capped by
-        the sensors' latency as the MPC design's are)."""
+        the sensors' latency as the MPC design's are), wrapped in a
+        :class:`~quadmpc.control.PathFollower` for ``reference.follow: path``."""
+        controller: QuadController | BaselineController
         if self.controller.is_baseline:
-            return build_baseline(
+            controller = build_baseline(
                 self.vehicle.params(),
                 self.controller.baseline_settings(),
                 sensor_noise(self.sensors.suite()),
             )
-        faults = [f.fault() for f in self.faults]
-        return build_controller(self.vehicle.params(), self.controller.settings(faults))
+        else:
+            faults = [f.fault() for f in self.faults]
+            controller = build_controller(self.vehicle.params(), self.controller.settings(faults))
+        lookahead = self.path_following()
+        return controller if lookahead is None else PathFollower(controller, lookahead=lookahead)
+
+    def path_following(self) -> float | None:
+        """The path follower's ``lookahead`` (m) for ``reference.follow: path``, else None."""
+        follow = self.reference.get("follow", "time")
+        lookahead = self.reference.get("lookahead")
+        if follow not in ("time", "path"):
+            raise ValueError(
+                f"reference.follow: expected 'time' or 'path', got {short_repr(follow)}"
+            )
+        if "follow" in self.reference and self.reference.get("kind") != "path":
+            raise ValueError(
+                f"reference.follow: only a path reference (kind 'path') has it, got kind "
+                f"{short_repr(self.reference.get('kind'))}"
+            )
+        if lookahead is not None and (
+            isinstance(lookahead, bool)
+            or not isinstance(lookahead, int | float)
+            or not 0 < lookahead < math.inf
+        ):
+            got = short_repr(lookahead)
+            raise ValueError(f"reference.lookahead: expected a positive distance (m), got {got}")
+        if follow == "time":
+            return None
+        return 0.1 if lookahead is None else float(lookahead)
 
     def make_reference(self) -> ReferenceLike:
-        """Build the reference object described by ``reference``."""
-        params = dict(self.reference)
+        """Build the reference object described by ``reference`` (without ``follow`` and
+        ``lookahead``: :meth:`path_following`)."""
+        params = {k: v for k, v in self.reference.items() if k not in ("follow", "lookahead")}
         kind = params.pop("kind", None)
         if kind is None:
             raise ValueError("reference.kind: missing")
