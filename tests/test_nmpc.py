@@ -205,13 +205,13 @@ def test_it_flies_the_crazyflie_circle():
     seed, same flight."""
     from quadmpc.io.scenario import load_scenario
 
-    def run(duration: float):
-        return load_scenario(
-            "crazyflie-circle", {"duration": duration, "controller.architecture": "nmpc"}
-        ).run()
+    def scenario(duration: float):
+        overrides = {"duration": duration, "controller.architecture": "nmpc"}
+        return load_scenario("crazyflie-circle", overrides)
 
-    res = run(6.0)
+    res = scenario(6.0).run()
     assert res.termination.value == "completed", res.message
     assert res.metrics["rmse_position"] < 0.2
     assert res.metrics["violation_rotor"] == 0.0
-    np.testing.assert_array_equal(run(0.3).x, run(0.3).x)
+    short = scenario(0.3)
+    np.testing.assert_array_equal(short.run().x, short.run().x)

@@ -126,34 +126,43 @@ def zoh_stack(A: np.ndarray, B: np.ndarray, Ts: float) -> tuple[np.ndarray, np.n
     """:func:`zoh` of each model of a stack, ``A`` ``(..., n, n)`` and ``B`` ``(..., n, m)``
     (e.g. the nodes of a prediction horizon), in a few batched products.
 
-    The top rows ``[Ad, Bd]`` of ``expm(X)``, ``X = [[A, B], [0, 0]]·Ts``: a degree-12
-    Taylor polynomial of ``X/2^s`` by Horner's rule, squared ``s`` times, ``s`` the smallest
-    with every 1-norm of ``X/2^s`` at most ½ (truncation below 4e-14 relative; Moler &
-    Van Loan 2003, method 3). The zero bottom rows of ``X`` are never formed: a product is
-    ``(n, n)·(n, n + m)``. Where ``scipy.linalg.expm`` of a stack costs one Python-level
-    call per matrix.
+    ``[Ad, Bd]`` are the top rows of ``expm(X)``, ``X = [[A, B], [0, 0]]·Ts``, here its
+    degree-12 Taylor polynomial evaluated by Paterson–Stockmeyer in ``X, X², X³, X⁴`` (five
+    products) on ``X/2^s``, then squared ``s`` times. The scaling follows Al-Mohy & Higham
+    (2009, Thm 4.2): every term ``X^k`` of the remainder (``k >= 13 >= 6``) has
+    ``‖X^k‖^(1/k) <= α = max(‖X³‖^(1/3), ‖X⁴‖^(1/4))``, and ``s`` is the smallest with
+    ``α/2^s <= ½`` (truncation below 4e-14 relative). ``α`` is much smaller than ``‖X‖``
+    for the chained (nearly nilpotent) quadrotor models, whose rotor columns are large, so
+    few or no squarings are needed. Where ``scipy.linalg.expm`` of a stack costs one
+    Python-level call per matrix.
     """
-    XA = np.asarray(A, dtype=float) * Ts
-    XB = np.asarray(B, dtype=float) * Ts
-    n = XA.shape[-1]
-    norm = max(
-        float(np.abs(XA).sum(axis=-2).max(initial=0.0)),
-        float(np.abs(XB).sum(axis=-2).max(initial=0.0)),
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    n, m = A.shape[-1], B.shape[-1]
+    X = np.zeros((*A.shape[:-2], n + m, n + m))
+    X[..., :n, :n] = A * Ts
+    X[..., :n, n:] = B * Ts
+    X2 = X @ X
+    X3 = X2 @ X
+    X4 = X2 @ X2
+    alpha = max(
+        float(np.abs(X3).sum(axis=-2).max(initial=0.0)) ** (1 / 3),
+        float(np.abs(X4).sum(axis=-2).max(initial=0.0)) ** (1 / 4),
     )
-    squarings = max(0, math.ceil(math.log2(norm / 0.5))) if norm > 0.5 else 0
-    XA, XB = XA / 2.0**squarings, XB / 2.0**squarings
-    eye = np.eye(n)
-    T = np.concatenate([eye + XA / 12.0, XB / 12.0], axis=-1)  # [Ad, Bd] of the top rows
-    for k in range(11, 0, -1):
-        T = XA @ T
-        T[..., n:] += XB
-        T /= k
-        T[..., :n] += eye
-    for _ in range(squarings):  # [Ad, Bd]² = [Ad·Ad, Ad·Bd + Bd]
-        Tb = T[..., n:].copy()
-        T = T[..., :n] @ T
-        T[..., n:] += Tb
-    return T[..., :n], T[..., n:]
+    squarings = max(0, math.ceil(math.log2(alpha / 0.5))) if alpha > 0.5 else 0
+    h = 0.5**squarings
+    powers = (np.eye(n + m), X * h, X2 * h**2, X3 * h**3)
+    c = [1.0 / math.factorial(k) for k in range(13)]
+
+    def block(j: int) -> np.ndarray:  # Σ_{i<4} c_{4j+i} X^i
+        return sum((c[4 * j + i] * P for i, P in enumerate(powers)), np.zeros_like(X))
+
+    X4 = X4 * h**4
+    E = block(1) + X4 @ (block(2) + c[12] * X4)
+    E = block(0) + X4 @ E
+    for _ in range(squarings):
+        E = E @ E
+    return E[..., :n, :n], E[..., :n, n:]
 
 
 # name → (states, inputs) of the thesis' decoupled subsystems.
