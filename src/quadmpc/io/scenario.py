@@ -450,7 +450,7 @@ class NonlinearADRCConfig(_Model):
     """Exponents of ``fal`` on the angle and the rate errors, ``0 < α₁ < 1 < α₂ <= 3``."""
     delta: PosFloat = 0.02
     """Half-width of the angle error's linear zone (rad, at most 1)."""
-    td_fraction: PosFloat = 0.5
+    td_fraction: PosFloat = 1.0
     """Tracking differentiator's acceleration limit, a fraction (<= 1) of the rotors'."""
 
     def settings(self) -> NonlinearADRC:

@@ -35,12 +35,14 @@ class NonlinearADRC:
         loop bandwidth times it.
     td_fraction : float
         The tracking differentiator's acceleration limit as a fraction of the rotors'
-        single-axis angular acceleration at hover (0 < fraction <= 1).
+        single-axis angular acceleration at hover (0 < fraction <= 1; at 0.5 the thesis
+        vehicle's setpoint, limited to 0.17 rad/s², lags its position loop into divergence
+        on some gusty seeds).
     """
 
     alpha: tuple[float, float] = (0.75, 1.5)
     delta: float = 0.02
-    td_fraction: float = 0.5
+    td_fraction: float = 1.0
 
     def __post_init__(self) -> None:
         a1, a2 = self.alpha
