@@ -493,3 +493,33 @@ def test_summary_of_infinite_metrics_warns_nothing_and_outcomes_follow_the_enum(
     counts = cmp.outcomes(table)
     assert list(counts.columns) == ["group", "runs", "completed", "diverged", "degraded"]
     assert counts.values.tolist() == [["g", 2, 1, 1, 0], ["h", 1, 0, 0, 1]]
+
+
+def test_the_comparison_table_script_summarises_and_marks_the_best():
+    """examples/compare/table.py: per controller, runs completed, means, the largest tilt
+    of any seed in degrees, and the best value of each column in bold."""
+    import importlib.util
+    import math
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "compare" / "table.py"
+    spec = importlib.util.spec_from_file_location("compare_table", path)
+    table = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(table)
+    runs = pd.DataFrame(
+        {
+            "variant": ["mpc", "mpc", "pid", "pid"],
+            "termination": ["completed", "completed", "completed", "diverged"],
+            "rmse_position": [0.1, 0.3, 0.4, 0.6],
+            "max_error_x": [0.5, 0.7, 0.9, 1.0],
+            "max_error_y": [0.6, 0.2, 0.1, 1.5],
+            "tilt_max": [0.1, 0.2, 0.15, 0.12],
+        }
+    )
+    summary = table.case_table(runs)
+    assert summary.loc["mpc", "completed"] == 2 and summary.loc["pid", "completed"] == 1
+    assert summary.loc["mpc", "rmse_position"] == pytest.approx(0.2)
+    assert summary.loc["pid", "max_error"] == pytest.approx(1.2)  # mean of 0.9 and 1.5
+    assert summary.loc["mpc", "tilt_max"] == pytest.approx(math.degrees(0.2))
+    text = table.markdown(summary, 2).splitlines()
+    assert text[2].startswith("| mpc | **2/2** | **0.2** | **0.65** |")
+    assert text[3].startswith("| pid | 1/2 | 0.5 | 1.2 | **8.59** |")

@@ -42,8 +42,10 @@ def case_table(table: pd.DataFrame) -> pd.DataFrame:
     runs = table.copy()
     runs["completed"] = (runs["termination"] == "completed").astype(int)
     runs["max_error"] = runs[[c for c in runs if c.startswith("max_error_")]].max(axis=1)
-    runs["tilt_max"] = runs["tilt_max"].map(math.degrees)
-    runs["saturation_fraction"] = 100.0 * runs["saturation_fraction"]
+    if "tilt_max" in runs:
+        runs["tilt_max"] = runs["tilt_max"].map(math.degrees)
+    if "saturation_fraction" in runs:
+        runs["saturation_fraction"] = 100.0 * runs["saturation_fraction"]
     present = [c for c in COLUMNS if c in runs]
     how = {c: COLUMNS[c][2] for c in present}
     return runs.groupby("variant", sort=False)[present].agg(how)
