@@ -81,7 +81,15 @@ class QuadLADRC(BaselineController):
         f = np.nan_to_num(self.estimator.accel)
         R = rotation(x[6], x[7], x[8])
         thrust, Rd = self.translation(r, x, f, R)
+        alpha, angles = self.rotation_law(r, x, f, R, Rd)
+        U = np.concatenate([[thrust], self.inertia * alpha])
+        return self.mix(U), angles, EXPLICIT
+
+    def rotation_law(
+        self, r: ReferenceSample, x: np.ndarray, f: np.ndarray, R: np.ndarray, Rd: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The φ, θ, ψ law (module docstring): the angular acceleration for the attitude
+        setpoint ``Rd``, and the setpoint's angles (logged)."""
         rate_d = np.array([0.0, 0.0, float(r.yaw_rate[0])])
         alpha = -self.kp_att * attitude_error(R, Rd) + self.kd_att * (rate_d - x[9:12]) - f[3:6]
-        U = np.concatenate([[thrust], self.inertia * alpha])
-        return self.mix(U), euler(Rd), EXPLICIT
+        return alpha, euler(Rd)

@@ -32,12 +32,12 @@ import math
 
 import numpy as np
 
-from quadmpc.control.baselines.base import EXPLICIT, TickOutcome, attitude_error, euler, rotation
+from quadmpc.control.baselines.base import attitude_error, euler, rotation
 from quadmpc.control.baselines.gains import BaselineDesign
 from quadmpc.control.baselines.ladrc import QuadLADRC
 from quadmpc.control.baselines.settings import BaselineSettings
 from quadmpc.model import Quadrotor
-from quadmpc.references import ReferenceLike
+from quadmpc.references import ReferenceSample
 
 
 def fal(e: np.ndarray, alpha: float, delta: np.ndarray) -> np.ndarray:
@@ -116,20 +116,16 @@ class QuadNLADRC(QuadLADRC):
         """The TD at rest at the initial attitude."""
         self.td.reset(np.asarray(x0, dtype=float)[6:9])
 
-    def _compute(
-        self, t: float, x: np.ndarray, reference: ReferenceLike
-    ) -> tuple[np.ndarray, np.ndarray, TickOutcome]:
-        r = self.window(reference, t)
-        f = np.nan_to_num(self.estimator.accel)
-        R = rotation(x[6], x[7], x[8])
-        thrust, Rd_raw = self.translation(r, x, f, R)
-        angles, rates = self.td.update(euler(Rd_raw))
-        Rd = rotation(*angles)
+    def rotation_law(
+        self, r: ReferenceSample, x: np.ndarray, f: np.ndarray, R: np.ndarray, Rd: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Han's φ, θ, ψ law (module docstring): the setpoint ``Rd`` through the TD, the
+        NLSEF on the errors to its output; the TD's angles are logged."""
+        angles, rates = self.td.update(euler(Rd))
         e_rate = rates - x[9:12]  # Euler rates ≈ body rates near level flight
         alpha = (
-            -self.k1 * fal(attitude_error(R, Rd), self.alpha[0], self.delta)
+            -self.k1 * fal(attitude_error(R, rotation(*angles)), self.alpha[0], self.delta)
             + self.k2 * fal(e_rate, self.alpha[1], self.delta_rate)
             - f[3:6]
         )
-        U = np.concatenate([[thrust], self.inertia * alpha])
-        return self.mix(U), angles, EXPLICIT
+        return alpha, angles
