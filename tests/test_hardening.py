@@ -326,6 +326,24 @@ def test_14_10_ctrl_c_while_loading_prints_no_traceback(here):
         assert proc.returncode in (0, 130, -signal.SIGINT)
 
 
+def test_14_10_a_signal_after_the_command_returned_leaves_its_exit_status(monkeypatch):
+    # a SIGTERM while the interpreter tears down (joining a campaign's finished workers, after
+    # Python restored the default handlers) must not turn a complete command into -15
+    from quadmpc.__main__ import main
+
+    saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    monkeypatch.setattr(sys, "argv", ["quadmpc", "info"])
+    try:
+        with pytest.raises(SystemExit) as exit_:
+            main()
+        assert exit_.value.code in (0, None)
+        assert signal.getsignal(signal.SIGTERM) == signal.SIG_IGN
+        assert signal.getsignal(signal.SIGINT) == signal.SIG_IGN
+    finally:
+        for sig, handler in saved.items():
+            signal.signal(sig, handler)
+
+
 # -- 12. show on corrupt runs --------------------------------------------------------------------
 def _copy(saved: Path, to: Path) -> Path:
     shutil.copytree(saved, to)

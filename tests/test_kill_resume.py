@@ -88,7 +88,7 @@ def test_kill_and_resume_every_run_exactly_once_and_no_process_left(tmp_path):
         os.kill(proc.pid, sig)  # the campaign process only
         code = proc.wait(timeout=60)
         died = time.monotonic()
-        if code == 0:  # it finished between the check above and the signal
+        if code == 0:  # it finished between the check above and the signal (or tore down)
             assert len(_records(out)) == total, log.read_text()
             break
         kills += 1

@@ -2,7 +2,8 @@
 
 The interruption handlers (:mod:`quadmpc._interrupt`) are installed before the command line
 and its numerical libraries load, so that Ctrl-C or SIGTERM at any moment ends the command
-with status 130 or 143 and no traceback.
+with status 130 or 143 and no traceback; once the command has returned they are ignored,
+so that one arriving while the interpreter tears down leaves the command's exit status.
 """
 
 from __future__ import annotations
@@ -20,7 +21,10 @@ def main() -> None:
     except KeyboardInterrupt:
         sys.stderr.write("interrupted\n")
         sys.exit(_interrupt.status())
-    app(prog_name="quadmpc")
+    try:
+        app(prog_name="quadmpc")
+    finally:
+        _interrupt.finished()
 
 
 if __name__ == "__main__":

@@ -32,6 +32,17 @@ def install() -> None:
         signal.signal(sig, _stop)
 
 
+def finished() -> None:
+    """Ignore SIGINT and SIGTERM from now on: the command's work is done and saved.
+
+    Called once the command returns, so that a signal arriving while the interpreter tears
+    down (joining finished workers, after Python has restored the default handlers) cannot
+    turn a complete run into a death by signal; the exit status stays the command's.
+    """
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_IGN)
+
+
 def status() -> int:
     """The exit status after an interruption: 128 + the signal's number (130 by default)."""
     return 128 + (_received[0] if _received else signal.SIGINT)
