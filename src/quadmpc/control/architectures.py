@@ -155,10 +155,14 @@ class QuadController(ABC):
         return t + loop.preview_offsets if self.settings.preview else np.full(loop.horizon, t)
 
     def _preview(self, ref: ReferenceLike, t: float, loop: MPCLoop) -> ReferenceSample:
-        """The trajectory at the loop's preview times (from its :class:`PreviewCache` when
-        the loop ticks on its grid, as it does whenever ``update`` is called on time)."""
-        if self.settings.preview and t == loop.schedule.last_tick:
-            return loop.preview.window(ref, loop.schedule.count - 1)
+        """The trajectory at the loop's preview times, or at ``t`` held over the horizon
+        without preview (from its :class:`PreviewCache` when the loop ticks on its grid, as
+        it does whenever ``update`` is called on time)."""
+        if t == loop.schedule.last_tick:
+            k = loop.schedule.count - 1
+            return (
+                loop.preview.window(ref, k) if self.settings.preview else loop.preview.held(ref, k)
+            )
         return ref.sample(self._times(t, loop))
 
     @property

@@ -58,11 +58,14 @@ def channel_input(channel: str, x: np.ndarray, U: np.ndarray) -> float:
     heading (ẍ ≈ g·(θ cψ + φ sψ), ÿ ≈ −g·(φ cψ − θ sψ)), the inverse of
     :func:`quadmpc.control.architectures.yaw_rotate`.
     """
+    if channel not in ("x", "y"):
+        return float(U[_BODY_INPUT[channel]])
+    psi = float(x[8])
+    if not math.isfinite(psi):
+        return math.nan
     if channel == "x":
-        return x[7] * np.cos(x[8]) + x[6] * np.sin(x[8])
-    if channel == "y":
-        return x[6] * np.cos(x[8]) - x[7] * np.sin(x[8])
-    return U[_BODY_INPUT[channel]]
+        return float(x[7] * math.cos(psi) + x[6] * math.sin(psi))
+    return float(x[6] * math.cos(psi) - x[7] * math.sin(psi))
 
 
 class NoEstimator:
@@ -187,11 +190,11 @@ class ChannelEstimator:
         if not self.schedule.due(t):
             return
         y = x[self._meas]
-        u = np.array([channel_input(c, x, U) for c in self.channels])
-        if not math.isfinite(y.sum() + u.sum()):
+        inputs = [channel_input(c, x, U) for c in self.channels]
+        if not math.isfinite(np.add.reduce(y) + sum(inputs)):
             self.skipped += 1
             return
-        est = self._bank.update_unchecked(y, u)
+        est = self._bank.update_unchecked(y, np.array(inputs))
         self.accel[self._acc] = est[self._f_index] - self._known
         self._accel0[self._acc] = self.accel[self._acc]
 

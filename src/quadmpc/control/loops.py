@@ -159,9 +159,10 @@ class Schedule:
     def due(self, t: float) -> bool:
         """True (and the tick is consumed) when a tick time not yet served has been reached."""
         phase = (t - self.t0) / self.period
-        k = math.floor(phase + _TICK_EPS * max(1.0, abs(t)))
-        if k < self.count:
+        reach = phase + _TICK_EPS * max(1.0, abs(t))
+        if reach < self.count:  # floor(reach) < count
             return False
+        k = math.floor(reach)
         if self.strict and (k > self.count or phase - k > 1e-6):
             tick = self.t0 + self.count * self.period
             raise TimingError(
@@ -518,4 +519,4 @@ class MPCLoop:
         if self.u0 is None or plan is None:
             raise RuntimeError(f"loop {self.name}: no plan yet")
         k = np.floor((times - self.schedule.last_tick) / self.settings.Ts + 1e-9).astype(int)
-        return plan[np.clip(k, 0, plan.shape[0] - 1)]
+        return plan[np.minimum(np.maximum(k, 0), plan.shape[0] - 1)]

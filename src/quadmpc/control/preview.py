@@ -4,7 +4,8 @@ At its tick ``k`` (time ``t0 + k·Ts``) an MPC loop needs the reference at
 ``t0 + (k + 1)·Ts … t0 + (k + N)·Ts`` (its prediction of ``y_1 … y_N``, thesis 3.6). Two
 consecutive previews share ``N − 1`` of those times, so :class:`PreviewCache` samples the
 reference once for a chunk of the grid ahead and hands out views of it: one vectorised
-sample every ``chunk`` ticks instead of one per tick.
+sample every ``chunk`` ticks instead of one per tick. A loop without preview holds the
+reference at its tick time over the horizon (:meth:`PreviewCache.held`), from the same cache.
 """
 
 from __future__ import annotations
@@ -38,20 +39,33 @@ class PreviewCache:
         self._first = 0  # grid index of the first cached sample
         self._sample: ReferenceSample | None = None
 
-    def window(self, reference: ReferenceLike, k: int) -> ReferenceSample:
-        """The reference at grid indices ``k + 1 … k + N`` (views into the cache)."""
+    def _cached(
+        self, reference: ReferenceLike, first: int, last: int
+    ) -> tuple[ReferenceSample, int]:
+        """The cache, refilled from ``first`` unless it holds grid indices ``first … last``,
+        and the position of ``first`` in it."""
         s = self._sample
         if (
             s is None
             or reference is not self._ref
-            or k + 1 < self._first
-            or k + self.N >= self._first + s.t.size
+            or first < self._first
+            or last >= self._first + s.t.size
         ):
-            self._ref, self._first = reference, k + 1
-            index = np.arange(k + 1, k + 1 + self.N + self.chunk)
+            self._ref, self._first = reference, first
+            index = np.arange(first, last + 1 + self.chunk)
             s = self._sample = reference.sample(self.t0 + index * self.Ts)
-        i = k + 1 - self._first
+        return s, first - self._first
+
+    def window(self, reference: ReferenceLike, k: int) -> ReferenceSample:
+        """The reference at grid indices ``k + 1 … k + N`` (views into the cache)."""
+        s, i = self._cached(reference, k + 1, k + self.N)
         part = slice(i, i + self.N)
         return ReferenceSample(
             s.t[part], s.pos[part], s.vel[part], s.acc[part], s.yaw[part], s.yaw_rate[part]
         )
+
+    def held(self, reference: ReferenceLike, k: int) -> ReferenceSample:
+        """The reference at grid index ``k`` repeated ``N`` times (no preview)."""
+        s, i = self._cached(reference, k, k)
+        fields = (s.t, s.pos, s.vel, s.acc, s.yaw, s.yaw_rate)
+        return ReferenceSample(*(np.repeat(a[i : i + 1], self.N, axis=0) for a in fields))

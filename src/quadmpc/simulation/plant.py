@@ -84,7 +84,7 @@ class Plant:
         """
         eff = self.rotor_efficiency(t) if self.faults else _HEALTHY
         if self._ideal:
-            w_now = np.clip(w_cmd, self.params.w_min, self.params.w_max)
+            w_now = np.minimum(np.maximum(w_cmd, self.params.w_min), self.params.w_max)
             U = self.quad.M @ (w_now * eff) if self.faults else self.quad.M @ w_now
             U_out[:] = U
             w_out[: d_steps.shape[0]] = w_now

@@ -86,24 +86,31 @@ class Envelope:
     def check(self, x: np.ndarray, t: float, ref: np.ndarray, error_limit: float) -> str | None:
         """Why the state ``x`` at time ``t`` (reference position ``ref``) is outside the
         envelope, or None."""
+        px, py, pz, _, _, _, roll, pitch, _, p, q, r = x.tolist()
+        rx, ry, rz = ref[0], ref[1], ref[2]
+        error = math.hypot(px - rx, py - ry, pz - rz)
+        rate = max(abs(p), abs(q), abs(r))
+        if not (
+            error > error_limit
+            or math.hypot(px, py, pz) > self.max_distance
+            or max(abs(roll), abs(pitch)) > self.max_tilt
+            or rate > self.max_rate
+        ):  # also false for NaN: the plant reports a non-finite state itself
+            return None
         where = f"at t = {t:.3f} s: position {np.round(x[0:3], 2).tolist()} m"
-        error = math.hypot(x[0] - ref[0], x[1] - ref[1], x[2] - ref[2])
         if error > error_limit:
             return f"diverged {where}, {error:.3g} m from the reference (limit {error_limit:.3g})"
-        if math.hypot(x[0], x[1], x[2]) > self.max_distance:
+        if math.hypot(px, py, pz) > self.max_distance:
             return f"diverged {where}, beyond {self.max_distance:g} m from the origin"
-        if max(abs(x[6]), abs(x[7])) > self.max_tilt:
+        if max(abs(roll), abs(pitch)) > self.max_tilt:
             return (
-                f"diverged {where}: roll {np.degrees(x[6]):.1f}°, pitch "
-                f"{np.degrees(x[7]):.1f}° beyond {np.degrees(self.max_tilt):.3g}°"
+                f"diverged {where}: roll {math.degrees(roll):.1f}°, pitch "
+                f"{math.degrees(pitch):.1f}° beyond {math.degrees(self.max_tilt):.3g}°"
             )
-        rate = max(abs(x[9]), abs(x[10]), abs(x[11]))
-        if rate > self.max_rate:
-            return (
-                f"diverged {where}: body rate {np.degrees(rate):.0f}°/s beyond "
-                f"{np.degrees(self.max_rate):.0f}°/s"
-            )
-        return None
+        return (
+            f"diverged {where}: body rate {math.degrees(rate):.0f}°/s beyond "
+            f"{math.degrees(self.max_rate):.0f}°/s"
+        )
 
 
 def _steps(period: float, dt: float, name: str) -> int:
