@@ -3,10 +3,11 @@
 Run ``python benchmarks/bench_mpc.py [--repeats 3] [--cvxpy-states 40]``. Two parts:
 
 1. **Fig. 4.13 SISO loops.** ``thesis-fig-4.13`` (circle in wind, four ESOs, thesis weights)
-   is flown once through the public API (``build_controller``, ``Quadrotor.step`` at 1 ms,
-   the wind of a ``simulate`` run) while every call of each loop's ``LinearMPC.solve`` is
-   recorded. Each loop's calls are then replayed from a reset controller: all of them
-   through ``step``, all through ``solve``, and an evenly spaced subset through CVXPY.
+   is flown once through the public API (the scenario's controller, ``Quadrotor.step`` at
+   1 ms, the wind of a ``simulate_scenario`` run logged at the plant rate) while every call
+   of each loop's ``LinearMPC.step`` (the closed loop's path) is recorded. Each loop's
+   calls are then replayed from a reset controller: all of them through ``step``, all
+   through ``solve``, and an evenly spaced subset through CVXPY.
    Beside it, for the x loop, two floors measured in the same run: the kernel's call
    overhead (a compiled function with an empty body taking the same arguments) and one
    matrix-vector product with the fused matrix (``numpy.dot`` into a preallocated vector).
@@ -43,6 +44,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "mpc"))
 from thesis_loops import thesis_loops
 
 import quadmpc
+from quadmpc.io.scenario import LogConfig
 from quadmpc.model.dynamics import Quadrotor
 from quadmpc.mpc import LinearMPC
 from quadmpc.mpc.backends import RESULT
@@ -78,18 +80,19 @@ def cvxpy_condensed(mpc: LinearMPC) -> Callable[[np.ndarray, np.ndarray, np.ndar
 def record_fig_4_13() -> dict[str, tuple[LinearMPC, list[Call]]]:
     """Fly thesis-fig-4.13 through the public API; every loop's MPC and the calls it got."""
     sc = quadmpc.load_scenario("thesis-fig-4.13")
-    wind = quadmpc.simulate(sc).d_true
+    # the wind at every plant step (the default log keeps the controller's rate only)
+    wind = quadmpc.simulate_scenario(sc.model_copy(update={"log": LogConfig(rate="plant")})).d_true
     quad = Quadrotor(sc.vehicle.params())
-    ctrl = quadmpc.build_controller(sc)
+    ctrl = sc.make_controller()
     calls: dict[str, list[Call]] = {name: [] for name in ctrl.loops}
     for name, loop in ctrl.loops.items():
 
-        def recorder(x, r, d=None, u_prev=None, _solve=loop.mpc.solve, _calls=calls[name]):
+        def recorder(x, r, d=None, u_prev=None, _step=loop.mpc.step, _calls=calls[name]):
             copy = None if d is None else np.array(d, float)
             _calls.append((np.array(x, float), np.array(r, float), copy))
-            return _solve(x, r, d, u_prev)
+            return _step(x, r, d, u_prev)
 
-        loop.mpc.solve = recorder
+        loop.mpc.step = recorder  # the closed loop's path
     ref = sc.make_reference()
     dt = sc.plant.dt
     per_tick = round(ctrl.base_period / dt)
@@ -100,7 +103,7 @@ def record_fig_4_13() -> dict[str, tuple[LinearMPC, list[Call]]]:
             cmd = ctrl.update(k * dt, x, ref)
         x = quad.step(x, cmd.w, dt, wind[k])
     for loop in ctrl.loops.values():
-        del loop.mpc.solve  # back to the class's method
+        del loop.mpc.step  # back to the class's method
     return {name: (loop.mpc, calls[name]) for name, loop in ctrl.loops.items()}
 
 

@@ -1,7 +1,7 @@
 """Real-time factor of a closed-loop run (issue 5 benchmark).
 
 Runs ``thesis-fig-4.13`` (40 s, 1 ms plant step, SISO MPC + four ESOs, random wind) five
-times through :func:`quadmpc.simulate` and reports the median wall time, the real-time
+times through :func:`quadmpc.simulate_scenario` and reports the median wall time, the real-time
 factor and the breakdown plant / controllers / logging. Beside it, in the same run, the
 naive baseline: the same controller driven by a plain Python loop that steps the plant one
 RK4 step at a time through the public ``Quadrotor.step`` API (per-step validation, no
@@ -17,14 +17,15 @@ import statistics
 import time
 
 import quadmpc
+from quadmpc.io.scenario import LogConfig, QuadrotorScenario
 from quadmpc.model.dynamics import Quadrotor
 
 
-def naive_run(scenario: quadmpc.scenario.QuadrotorScenario, d_true) -> float:
+def naive_run(scenario: QuadrotorScenario, d_true) -> float:
     """Wall time of the hand-written loop over the same scenario and disturbance."""
     t0 = time.perf_counter()
     quad = Quadrotor(scenario.vehicle.params())
-    ctrl = quadmpc.build_controller(scenario)
+    ctrl = scenario.make_controller()
     ref = scenario.make_reference()
     dt = scenario.plant.dt
     per_tick = round(ctrl.base_period / dt)
@@ -43,9 +44,11 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
     sc = quadmpc.load_scenario(args.scenario)
-    quadmpc.simulate(quadmpc.load_scenario(args.scenario, duration=1.0))  # compile/warm up
-    runs = [quadmpc.simulate(sc) for _ in range(args.repeats)]
-    naive = [naive_run(sc, runs[0].d_true) for _ in range(max(1, args.repeats // 2))]
+    quadmpc.simulate_scenario(quadmpc.load_scenario(args.scenario, {"duration": 1.0}))  # warm up
+    runs = [quadmpc.simulate_scenario(sc) for _ in range(args.repeats)]
+    # the wind at every plant step (the default log keeps the controller's rate only)
+    wind = quadmpc.simulate_scenario(sc.model_copy(update={"log": LogConfig(rate="plant")})).d_true
+    naive = [naive_run(sc, wind) for _ in range(max(1, args.repeats // 2))]
     med = {k: statistics.median(r.timing[k] for r in runs) for k in runs[0].timing}
     naive_med = statistics.median(naive)
     print(f"scenario {sc.name}: {sc.duration:g} s simulated at dt = {sc.plant.dt:g} s")

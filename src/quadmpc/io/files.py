@@ -242,22 +242,25 @@ def write_failure(
 def save_figures(figures: Mapping[str, Any], out_dir: Path) -> list[Path]:
     """Save each :class:`matplotlib.figure.Figure` as ``<stem>.png`` and ``<stem>.pdf``.
 
-    The figure's layout (its layout engine's work, most of a save's time) is computed for
-    the first format and kept for the others.
+    The figure's layout (its layout engine's work, and a draw of its own before each save)
+    is computed once and kept for every format.
     """
     Path(out_dir).mkdir(parents=True, exist_ok=True)
     written = []
     for stem, fig in figures.items():
         engine = fig.get_layout_engine()
         try:
+            if engine is not None:
+                fig.draw_without_rendering()  # lays the axes out
+                fig.set_layout_engine(None)  # they keep those positions
             for fmt in FIGURE_FORMATS:
                 final = inside(Path(out_dir), f"{stem}.{fmt}")
                 with atomic_path(final) as tmp:
                     fig.savefig(tmp, format=fmt, dpi=150)
                 written.append(final)
-                fig.set_layout_engine("none")  # the axes keep the positions just computed
         finally:
-            fig.set_layout_engine(engine)
+            if engine is not None:
+                fig.set_layout_engine(engine)
     return written
 
 

@@ -29,6 +29,7 @@ Two backends exist:
 from __future__ import annotations
 
 import ctypes
+import functools
 import importlib.metadata
 import sys
 from collections.abc import Callable
@@ -157,6 +158,27 @@ class DirectDaqp:
     status: Callable[[int], SolveStatus]
 
 
+@functools.cache
+def _direct_supported() -> bool:
+    """Whether the installed DAQP's layout is one the direct calls were checked against
+    (looked up once per process: reading the package metadata takes about 1 ms)."""
+    try:
+        version = importlib.metadata.version("daqp")
+    except importlib.metadata.PackageNotFoundError:
+        return False
+    return (
+        version.startswith(_DAQP_DIRECT_VERSIONS)
+        and ctypes.sizeof(ctypes.c_void_p) == 8
+        and sys.byteorder == "little"
+    )
+
+
+@functools.cache
+def _library(path: str) -> ctypes.CDLL:
+    """The shared library at ``path``, loaded once per process."""
+    return ctypes.CDLL(path)
+
+
 class DaqpBackend:
     """DAQP workspace (``daqp.Model``) set up once; each solve updates ``f`` and the bounds.
 
@@ -222,15 +244,7 @@ class DaqpBackend:
 
     def _direct_handles(self, daqp: ModuleType, nz: int, nc: int) -> DirectDaqp | None:
         """The workspace and C entry points of this model, or ``None`` if not verifiable."""
-        try:
-            version = importlib.metadata.version("daqp")
-        except importlib.metadata.PackageNotFoundError:
-            return None
-        if (
-            not version.startswith(_DAQP_DIRECT_VERSIONS)
-            or ctypes.sizeof(ctypes.c_void_p) != 8
-            or sys.byteorder != "little"
-        ):
+        if not _direct_supported():
             return None
         # daqp.Model (Cython): PyObject_HEAD, DAQPWorkspace* _work, DAQPProblem _qp, ...
         base = id(self._model)
@@ -255,7 +269,7 @@ class DaqpBackend:
         dims = (ctypes.c_int * 3).from_address(work + ctypes.sizeof(ctypes.c_void_p))
         if tuple(dims) != (nz, nc, nz):
             return None
-        lib = ctypes.CDLL(daqp.__file__)  # the extension module exports DAQP's C API
+        lib = _library(daqp.__file__)  # the extension module exports DAQP's C API
         optimal = [k for k, v in self._STATUS.items() if v is SolveStatus.OPTIMAL]
         update_ldp = ctypes.cast(lib.daqp_update_ldp, ctypes.c_void_p).value
         solve = ctypes.cast(lib.daqp_solve, ctypes.c_void_p).value

@@ -37,18 +37,22 @@ def prediction_matrices(
     tuple of numpy.ndarray
         ``Φ`` ``(N n, n)``, ``Γ`` ``(N n, N m)``, ``Ψ`` ``(N n, N n)``.
     """
-    n, m = B.shape
+    n = A.shape[0]
     powers = [np.eye(n)]
     for _ in range(N):
         powers.append(A @ powers[-1])
     Phi = np.vstack(powers[1:])
-    Gamma = np.zeros((N * n, N * m))
-    Psi = np.zeros((N * n, N * n))
-    for k in range(N):
-        for j in range(k + 1):
-            Gamma[k * n : (k + 1) * n, j * m : (j + 1) * m] = powers[k - j] @ B
-            Psi[k * n : (k + 1) * n, j * n : (j + 1) * n] = powers[k - j]
-    return Phi, Gamma, Psi
+    # block (k, j) is the power k − j (zero above the diagonal): index 0 is a zero block
+    lag = np.subtract.outer(np.arange(N), np.arange(N))
+    pick = np.where(lag >= 0, lag + 1, 0)
+
+    def toeplitz(blocks: np.ndarray) -> np.ndarray:
+        rows, cols = blocks.shape[1:]
+        padded = np.concatenate([np.zeros((1, rows, cols)), blocks])
+        return padded[pick].transpose(0, 2, 1, 3).reshape(N * rows, N * cols)
+
+    P = np.array(powers[:N])
+    return Phi, toeplitz(P @ B), toeplitz(P)
 
 
 def hold_matrix(N: int, Nu: int, m: int) -> np.ndarray:

@@ -526,17 +526,21 @@ class LinearMPC:
     # ------------------------------------------------------------------ public API
     def reset(self) -> None:
         """Forget the previous input, plan, warm start and fallback count."""
-        self._backend: QPBackend = make_backend(self._solver_name, self._qp, self._solver_options)
-        direct = self._backend.direct
-        if direct is None:  # the kernel prepares the QP; the backend's solve() solves it
-            nz, nc = self._H.shape[0], self._lohi0.shape[1]
-            self._qpvec = np.zeros(2 * nz + 2 * nc)
-            handles = np.zeros(1, dtype=np.int64)
-        else:
-            self._qpvec, handles = direct.vectors, direct.handles
-            self._flag_status = direct.status
-        # the kernel's arguments after G and the plan buffer
-        self._buffers = (self._ws.floats, self._ws.ints, self._qpvec, handles)
+        if getattr(self, "_backend_used", True):  # a backend that never solved is as new
+            self._backend: QPBackend = make_backend(
+                self._solver_name, self._qp, self._solver_options
+            )
+            direct = self._backend.direct
+            if direct is None:  # the kernel prepares the QP; the backend's solve() solves it
+                nz, nc = self._H.shape[0], self._lohi0.shape[1]
+                self._qpvec = np.zeros(2 * nz + 2 * nc)
+                handles = np.zeros(1, dtype=np.int64)
+            else:
+                self._qpvec, handles = direct.vectors, direct.handles
+                self._flag_status = direct.status
+            # the kernel's arguments after G and the plan buffer
+            self._buffers = (self._ws.floats, self._ws.ints, self._qpvec, handles)
+        self._backend_used = False
         self.fallback_count = 0
         self.plan: np.ndarray | None = None
         self.status: SolveStatus | None = None
@@ -631,6 +635,7 @@ class LinearMPC:
             of :attr:`plan`, valid until the next call. The outcome is in :attr:`plan`,
             :attr:`status`, :attr:`fallback`, :attr:`iterations` and :attr:`slack_max`.
         """
+        self._backend_used = True  # its warm start changes from here on
         if u_prev is None:
             u_prev = self._u_last
         k = 1 - self._cur
