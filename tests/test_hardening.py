@@ -294,10 +294,10 @@ def _quadmpc(*args: str, cwd: Path) -> subprocess.Popen:
 
 
 def test_14_11_sigterm_saves_the_partial_flight_and_exits_143(here):
-    proc = _quadmpc("run", "thesis-fig-3.9", "--set", "duration=600", "--out", "o", cwd=here)
+    proc = _quadmpc("run", "thesis-fig-3.9", "--set", "duration=3600", "--out", "o", cwd=here)
     deadline = time.monotonic() + 90
     while time.monotonic() < deadline and proc.poll() is None:
-        # the 10-minute flight (several seconds of computing) is under way once the staged
+        # the 1-hour flight (about 15 s of computing) is under way once the staged
         # folder exists and the controllers are built
         if any(p.name.startswith(".o.") for p in here.iterdir()):
             time.sleep(4.0)
@@ -309,7 +309,7 @@ def test_14_11_sigterm_saves_the_partial_flight_and_exits_143(here):
     assert "Traceback" not in err
     record = json.loads((here / "o" / "metrics.json").read_text())
     assert record["termination"] == "interrupted"
-    assert 0 < load_result(here / "o").t[-1] < 600
+    assert 0 < load_result(here / "o").t[-1] < 3600
     assert [p.name for p in here.iterdir()] == ["o"]
     assert not list((here / "o").glob("*.png"))  # an interrupted run ends without figures
 
@@ -342,6 +342,24 @@ def test_14_10_a_signal_after_the_command_returned_leaves_its_exit_status(monkey
     finally:
         for sig, handler in saved.items():
             signal.signal(sig, handler)
+
+
+@pytest.mark.parametrize(
+    ("args", "early"),
+    [
+        (["campaign", "c.yaml"], True),
+        (["campaign", "c.yaml", "--workers", "2"], True),
+        (["campaign", "c.yaml", "--executor", "serial"], False),
+        (["campaign", "c.yaml", "--executor=dask"], False),
+        (["campaign", "--help"], False),
+        (["run", "thesis-fig-3.9"], False),
+        ([], False),
+    ],
+)
+def test_the_fork_server_starts_early_only_for_a_local_campaign(args, early):
+    from quadmpc.__main__ import _local_campaign
+
+    assert _local_campaign(args) is early
 
 
 # -- 12. show on corrupt runs --------------------------------------------------------------------

@@ -22,6 +22,7 @@ LAYERS = {
     "_validate": 0,
     "_threads": 0,
     "result": 0,
+    "_forkserver": 1,
     "model": 1,
     "references": 1,
     "mpc": 2,
@@ -31,6 +32,7 @@ LAYERS = {
     "simulation": 4,
     "io": 5,
     "cli": 6,
+    "_warmup": 6,
     "__main__": 7,
 }
 

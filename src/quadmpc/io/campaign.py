@@ -50,8 +50,6 @@ import importlib.util
 import itertools
 import json
 import math
-import multiprocessing
-import multiprocessing.forkserver
 import os
 import re
 import signal
@@ -78,7 +76,7 @@ from pydantic import (
     field_validator,
 )
 
-from quadmpc import _lifeline
+from quadmpc import _forkserver, _lifeline
 from quadmpc.errors import ConfigError
 from quadmpc.io.files import (
     StagedFolder,
@@ -608,66 +606,6 @@ def _bounded(
         yield from finished()
 
 
-#: Environment variables that limit numerical libraries to one thread. A worker is one
-#: process per core; BLAS threads of its own only compete with the other workers (measured
-#: on 2 cores: 100 runs of the example campaign, 2 workers, 15.8 s with them, 11.4 s without).
-_ONE_THREAD = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-_QUIET_TRACKER = "ignore::UserWarning:multiprocessing.resource_tracker"
-
-
-@contextmanager
-def _one_thread_children() -> Iterator[None]:
-    """Start processes in this block with :data:`_ONE_THREAD` set (unless set already)."""
-    saved = {key: os.environ.get(key) for key in _ONE_THREAD}
-    os.environ.update({key: value or "1" for key, value in saved.items()})
-    try:
-        yield
-    finally:
-        for key, value in saved.items():
-            if value is None:
-                del os.environ[key]
-            else:
-                os.environ[key] = value
-
-
-@contextmanager
-def _starting_children() -> Iterator[None]:
-    """Start processes in this block single-threaded (:func:`_one_thread_children`) and
-    ignoring Ctrl-C from their first instruction on (Python keeps an ignored SIGINT
-    ignored), so that the terminal's Ctrl-C, sent to every process of the foreground group,
-    reaches only this one, which stops the others. A Ctrl-C during the block is lost: keep
-    it short."""
-    handler = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    saved = os.environ.get("PYTHONWARNINGS")
-    # the resource tracker started here cleans up after a killed campaign; its warning
-    # about what it cleaned is not for the terminal
-    os.environ["PYTHONWARNINGS"] = ",".join(filter(None, (saved, _QUIET_TRACKER)))
-    try:
-        with _one_thread_children():
-            yield
-    finally:
-        signal.signal(signal.SIGINT, handler)
-        if saved is None:
-            del os.environ["PYTHONWARNINGS"]
-        else:
-            os.environ["PYTHONWARNINGS"] = saved
-
-
-def _process_context() -> multiprocessing.context.BaseContext:
-    """``forkserver`` (or ``spawn`` where there is none) with quadmpc preloaded.
-
-    A fork server starts once, imports quadmpc (about 2.5 s), and forks each worker from
-    itself: workers start fast, from a clean single-threaded process, whatever threads
-    the caller runs (a progress bar, a Dask client). The fork server and its workers end
-    when the campaign process does, however it ends (:mod:`quadmpc._lifeline`).
-    """
-    if "forkserver" not in multiprocessing.get_all_start_methods():
-        return multiprocessing.get_context("spawn")
-    context = multiprocessing.get_context("forkserver")
-    context.set_forkserver_preload([_lifeline.__name__, __name__])
-    return context
-
-
 def _worker_start(campaign: int) -> None:
     """Worker initializer: Ctrl-C and SIGTERM are the campaign process' to handle (it stops
     the pool), and the worker ends when that process does, even killed by SIGKILL."""
@@ -677,20 +615,13 @@ def _worker_start(campaign: int) -> None:
 
 @contextmanager
 def _local(workers: int) -> Iterator[Execute]:
-    context = _process_context()
-    with _starting_children():
-        if context.get_start_method() == "forkserver":
-            os.environ[_lifeline.FOLLOW] = str(os.getpid())
-            try:
-                multiprocessing.forkserver.ensure_running()
-            finally:
-                del os.environ[_lifeline.FOLLOW]
+    context = _forkserver.start()  # running already if the command line started it
     pool = ProcessPoolExecutor(
         workers, mp_context=context, initializer=_worker_start, initargs=(os.getpid(),)
     )
 
     def submit(args: Task) -> Future[dict[str, Any]]:
-        with _one_thread_children():  # a worker starts on a submission (forked or spawned)
+        with _forkserver.one_thread_children():  # a worker starts on a submission
             return pool.submit(execute_run, *args)
 
     def execute(tasks: Iterable[tuple[str, Task]]) -> Iterator[tuple[str, dict[str, Any]]]:
@@ -800,7 +731,7 @@ def _dask(
         if scheduler is None:
             stack.enter_context(dask.config.set(_NO_HTTP if dashboard is None else {}))
             try:
-                with _starting_children():
+                with _forkserver.starting_children():
                     cluster = LocalCluster(
                         n_workers=workers or os.cpu_count() or 1,
                         threads_per_worker=1,
