@@ -77,9 +77,12 @@ def cvxpy_condensed(mpc: LinearMPC) -> Callable[[np.ndarray, np.ndarray, np.ndar
     return solve
 
 
-def record_fig_4_13() -> dict[str, tuple[LinearMPC, list[Call]]]:
-    """Fly thesis-fig-4.13 through the public API; every loop's MPC and the calls it got."""
-    sc = quadmpc.load_scenario("thesis-fig-4.13")
+def record_fig_4_13(duration: float | None = None) -> dict[str, tuple[LinearMPC, list[Call]]]:
+    """Fly thesis-fig-4.13 (for ``duration`` seconds, or its own) through the public API;
+    every loop's MPC and the calls it got."""
+    sc = quadmpc.load_scenario(
+        "thesis-fig-4.13", {} if duration is None else {"duration": duration}
+    )
     # the wind at every plant step (the default log keeps the controller's rate only)
     wind = quadmpc.simulate_scenario(sc.model_copy(update={"log": LogConfig(rate="plant")})).d_true
     quad = Quadrotor(sc.vehicle.params())
@@ -226,11 +229,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--cvxpy-states", type=int, default=40)
+    parser.add_argument("--duration", type=float, default=None, help="of the 4.13 flight (s)")
     args = parser.parse_args()
     versions = {p: importlib.metadata.version(p) for p in ("numpy", "numba", "daqp", "cvxpy")}
     print(", ".join(f"{k} {v}" for k, v in versions.items()))
 
-    recorded = record_fig_4_13()
+    recorded = record_fig_4_13(args.duration)
     siso = {
         name: (mpc, measure(mpc, calls, args.repeats, args.cvxpy_states, active_only=False))
         for name, (mpc, calls) in recorded.items()

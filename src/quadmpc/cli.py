@@ -66,6 +66,7 @@ from quadmpc.io.files import (
     MANIFEST_FILE,
     METRICS_FILE,
     TIMESERIES_CSV,
+    TIMESERIES_FILE,
     StagedFolder,
     inside,
     load_result,
@@ -352,7 +353,8 @@ def _fly(scenario: Scenario, staged: StagedFolder, *, replacing: bool) -> RunRes
         typer.echo(f"warning: {line}", err=True)
     try:
         with _progress(scenario.name) as progress:
-            return scenario.run(progress)
+            # the time series goes to its file as the flight goes: memory stays flat
+            return scenario.run(progress, series_file=staged.path / TIMESERIES_FILE)
     except ConfigError:
         staged.discard()
         raise

@@ -323,8 +323,8 @@ class RotorAllocation:
             return w, np.abs(self.M @ w - U) > 1e-9 * self._half
         exact = self.M_inv @ U
         tol = _FEAS_TOL * (self.hi - self.lo)  # round-off of inputs on the polytope's face
-        if np.all(exact >= self.lo - tol) and np.all(exact <= self.hi + tol):
-            return np.clip(exact, self.lo, self.hi), np.zeros(4, dtype=bool)
+        if ((exact >= self.lo - tol) & (exact <= self.hi + tol)).all():
+            return np.minimum(np.maximum(exact, self.lo), self.hi), np.zeros(4, dtype=bool)
         if mixer == "clip":
             w = np.clip(exact, self.lo, self.hi)
             return w, w != exact

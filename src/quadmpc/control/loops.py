@@ -404,7 +404,10 @@ class MPCLoop:
             x_lo = np.concatenate([x_lo, np.full(k, -np.inf)])
             x_hi = np.concatenate([x_hi, np.full(k, np.inf)])
         self._n = len(states)
-        self._pad = np.zeros(len(self._lagged))
+        # a lagged loop's start state and disturbance: the plant's, then its lag states'
+        self._start = np.zeros(self._n + len(self._lagged))
+        self._lag_index = np.array(self._lagged, dtype=np.intp)
+        self._d_lagged = np.zeros(self._n + len(self._lagged))
         N, P, Nu = settings.N, None, settings.Nu
         if settings.law == "lqr" or settings.terminal == "dare":
             # The infinite-horizon cost-to-go of the unconstrained loop (DARE).
@@ -479,8 +482,11 @@ class MPCLoop:
         ref = np.ascontiguousarray(ref, dtype=float)
         if self._lagged:
             assert delivered is not None  # a lagged loop is given the delivered inputs
-            start = np.concatenate([x[self.state_index], delivered[self._lagged]])
-            u0 = self.mpc.step(start, ref, np.concatenate([d, self._pad]))
+            n = self._n
+            np.take(x, self.state_index, out=self._start[:n])
+            np.take(delivered, self._lag_index, out=self._start[n:])
+            self._d_lagged[:n] = d  # its lag states are not disturbed
+            u0 = self.mpc.step(self._start, ref, self._d_lagged)
         else:
             u0 = self.mpc.step(x[self.state_index], ref, d)
         self.u0 = u0.copy()

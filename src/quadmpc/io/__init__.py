@@ -8,6 +8,7 @@ A scenario file builds the parts (plant, controller, reference, disturbances, se
 from __future__ import annotations
 
 from collections.abc import Callable
+from pathlib import Path
 
 from quadmpc.io.files import load_result, save_figures, save_result
 from quadmpc.io.scenario import (
@@ -22,7 +23,10 @@ from quadmpc.result import RunResult
 
 
 def simulate_scenario(
-    scenario: Scenario, progress: Callable[[float], None] | None = None
+    scenario: Scenario,
+    progress: Callable[[float], None] | None = None,
+    *,
+    series_file: str | Path | None = None,
 ) -> RunResult:
     """Build a scenario's parts and run it: a quadrotor flight or an LADRC experiment.
 
@@ -32,8 +36,11 @@ def simulate_scenario(
         From :func:`load_scenario` (validated).
     progress
         Called with the completed fraction (0–1) during a flight.
+    series_file
+        Where a flight writes its time series as it goes, keeping only a decimated copy
+        in memory (:func:`quadmpc.simulate`); an LADRC experiment keeps its own.
     """
-    return scenario.run(progress)
+    return scenario.run(progress, series_file=series_file)
 
 
 __all__ = [

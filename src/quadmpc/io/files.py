@@ -57,6 +57,7 @@ from quadmpc.io.scenario import (
 )
 from quadmpc.result import RunResult, Termination
 from quadmpc.simulation import SimResult
+from quadmpc.simulation.series import parquet_options
 
 SCENARIO_FILE = "scenario.yaml"
 TIMESERIES_FILE = "timeseries.parquet"
@@ -135,27 +136,14 @@ def write_scenario(folder: Path, scenario: Scenario) -> Path:
 
 
 def write_table(folder: Path, name: str, frame: pd.DataFrame) -> Path:
-    """Write ``frame`` as CSV or Parquet (by the name's suffix), atomically.
-
-    Parquet: zstd, floating columns byte-stream-split (their bytes grouped by significance,
-    which compresses sampled signals about 30 % better than plain encoding) and without
-    dictionary, the other columns dictionary-encoded.
-    """
+    """Write ``frame`` as CSV or Parquet (by the name's suffix, Parquet encoded by
+    :func:`~quadmpc.simulation.series.parquet_options`), atomically."""
     final = inside(folder, name)
-    floats = [str(c) for c in frame.columns if pd.api.types.is_float_dtype(frame[c].dtype)]
-    others = [str(c) for c in frame.columns if str(c) not in set(floats)]
     with atomic_path(final) as tmp:
         if name.endswith(".csv"):
             frame.to_csv(tmp, index=False)
         else:
-            frame.to_parquet(
-                tmp,
-                index=False,
-                engine="pyarrow",
-                compression="zstd",
-                use_dictionary=others,
-                use_byte_stream_split=floats or False,
-            )
+            frame.to_parquet(tmp, index=False, engine="pyarrow", **parquet_options(frame))
     return final
 
 
@@ -197,10 +185,17 @@ def save_result(
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     written = [] if scenario is None else [write_scenario(out_dir, scenario)]
-    series = result.to_pandas()
-    written.append(write_table(out_dir, TIMESERIES_FILE, series))
+    streamed = getattr(result, "series_file", None)  # written during the flight
+    if streamed is None:
+        written.append(write_table(out_dir, TIMESERIES_FILE, result.to_pandas()))
+    else:
+        final = inside(out_dir, TIMESERIES_FILE)
+        if Path(streamed).resolve() != final.resolve():
+            with atomic_path(final) as tmp:
+                shutil.copyfile(streamed, tmp)
+        written.append(final)
     if csv:
-        written.append(write_table(out_dir, TIMESERIES_CSV, series))
+        written.append(write_table(out_dir, TIMESERIES_CSV, result.to_pandas()))
     for stem, table in result.tables().items():
         written.append(write_table(out_dir, f"{stem}.parquet", table))
     record = status_record(result)

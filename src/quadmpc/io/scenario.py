@@ -954,10 +954,16 @@ class QuadrotorScenario(_Model):
         x0[8] = reference.initial_yaw if given.yaw is None else given.yaw
         return x0
 
-    def run(self, progress: Callable[[float], None] | None = None) -> SimResult:
+    def run(
+        self,
+        progress: Callable[[float], None] | None = None,
+        *,
+        series_file: str | Path | None = None,
+    ) -> SimResult:
         """Build every part and fly it (:func:`quadmpc.simulate`), with one BLAS thread
         (:func:`quadmpc._threads.one_blas_thread`); ``timing["build"]`` is the time taken
-        to build the parts."""
+        to build the parts. ``series_file``: where the flight writes its time series as it
+        goes (memory then stays flat in duration; :func:`quadmpc.simulate`)."""
         start = time.perf_counter()
         try:
             with one_blas_thread():
@@ -985,6 +991,7 @@ class QuadrotorScenario(_Model):
                     progress=progress,
                     log_period=self.log.period(self.plant.dt),
                     log_dtype=self.log.precision,
+                    series_file=series_file,
                 )
         except ParameterError as exc:
             raise ConfigError(str(exc)) from None
@@ -1100,8 +1107,15 @@ class LadrcScenario(_Model):
         """None: the parameters say all there is to an experiment."""
         return []
 
-    def run(self, progress: Callable[[float], None] | None = None) -> LadrcResult:
-        """Run the experiment (:data:`quadmpc.adrc.EXPERIMENTS`)."""
+    def run(
+        self,
+        progress: Callable[[float], None] | None = None,
+        *,
+        series_file: str | Path | None = None,
+    ) -> LadrcResult:
+        """Run the experiment (:data:`quadmpc.adrc.EXPERIMENTS`). Its series (at most
+        200 000 samples) is kept in memory and saved with the result: ``series_file`` is
+        accepted for the interface shared with flights and not written."""
         try:
             with np.errstate(all="ignore"):  # an unstable loop overflows; it is reported
                 result = EXPERIMENTS[self.experiment](**self.params)

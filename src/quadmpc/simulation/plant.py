@@ -101,8 +101,9 @@ class Plant:
                 x0, w0, w_seg, eff, d_steps[part], dt, x_out[part], w_out[part]
             )
             # What the rotors delivered during each step: their state at its start.
-            starts = np.vstack([w0[None, :], w_out[k : k + max(done - 1, 0)]])
-            U_out[k : k + done] = (starts[:done] * eff) @ self.quad.M.T
+            if done:
+                U_out[k] = self.quad.M @ (w0 * eff)
+                U_out[k + 1 : k + done] = (w_out[k : k + done - 1] * eff) @ self.quad.M.T
             if done < count:
                 return k + done
             k += count

@@ -6,6 +6,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from functools import cached_property
+from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
@@ -19,6 +20,36 @@ _INPUT_UNITS = ("N", "N·m", "N·m", "N·m")
 _DIST_UNITS = ("m/s²",) * 3 + ("rad/s²",) * 3
 _SERIES = ("t", "x", "U", "w", "saturated", "d_true", "d_est", "ref_pos", "ref_yaw")
 _LOOP_SCALARS = ("t", "status", "fallback", "solve_time", "iterations", "slack")
+_Group = tuple[tuple[str, ...], np.ndarray, str, tuple[str, ...]]
+
+
+def _groups(arrays: Mapping[str, Any]) -> tuple[_Group, ...]:
+    """Column names, array, column prefix and units of each logged signal in ``arrays``
+    (keyed like the :class:`SimResult` fields; ``U_cmd`` may be absent or None)."""
+    U_cmd = arrays.get("U_cmd")
+    cmd = () if U_cmd is None else ((INPUT_NAMES, U_cmd, "cmd_", _INPUT_UNITS),)
+    return (
+        (STATE_NAMES, arrays["x"], "", _STATE_UNITS),
+        (INPUT_NAMES, arrays["U"], "", _INPUT_UNITS),
+        *cmd,
+        (ROTOR_NAMES, arrays["w"], "", ("",) * 4),
+        (ROTOR_NAMES, arrays["saturated"], "sat_", ("",) * 4),
+        (DISTURBANCE_NAMES, arrays["d_true"], "d_", _DIST_UNITS),
+        (DISTURBANCE_NAMES, arrays["d_est"], "dhat_", _DIST_UNITS),
+        (("x", "y", "z"), arrays["ref_pos"], "ref_", ("m",) * 3),
+    )
+
+
+def series_columns(arrays: Mapping[str, Any]) -> dict[str, np.ndarray]:
+    """The time series' named columns (``t``, ``x`` … ``r``, ``F`` …, ``cmd_F`` …, ``w1`` …,
+    ``sat_w1`` …, ``d_ax`` …, ``dhat_ax`` …, ``ref_x`` …, ``ref_psi``) of logged rows given
+    as arrays keyed like the :class:`SimResult` fields."""
+    cols: dict[str, np.ndarray] = {"t": arrays["t"]}
+    for names, arr, prefix, _ in _groups(arrays):
+        for i, name in enumerate(names):
+            cols[prefix + name] = arr[:, i]
+    cols["ref_psi"] = arrays["ref_yaw"]
+    return cols
 
 
 @dataclass(eq=False)
@@ -70,6 +101,11 @@ class SimResult:
         What the controller decided or learned (:class:`~quadmpc.control.base.ControllerEvent`).
     faults : list of dict
         The plant's rotor faults (:class:`~quadmpc.model.MotorFault` fields).
+    series_file : Path or None
+        Where :func:`~quadmpc.simulate` wrote the whole logged time series as the flight
+        went (its ``series_file``), or None. Then ``t`` … ``ref_yaw`` hold every k-th
+        logged row, at most :data:`~quadmpc.simulation.series.KEPT_ROWS` (all of them for
+        a shorter flight), which figures draw; :meth:`to_pandas` reads the whole file.
     """
 
     kind: ClassVar[str] = "quadrotor"
@@ -96,6 +132,7 @@ class SimResult:
     events: list[dict[str, Any]] = field(default_factory=list)
     faults: list[dict[str, Any]] = field(default_factory=list)
     plant_metrics: dict[str, Any] | None = field(default=None, repr=False)
+    series_file: Path | None = None
 
     @cached_property
     def metrics(self) -> dict[str, Any]:
@@ -104,40 +141,25 @@ class SimResult:
 
         return compute_metrics(self)
 
-    def _groups(self) -> tuple[tuple[tuple[str, ...], np.ndarray, str, tuple[str, ...]], ...]:
-        cmd = () if self.U_cmd is None else ((INPUT_NAMES, self.U_cmd, "cmd_", _INPUT_UNITS),)
-        return (
-            (STATE_NAMES, self.x, "", _STATE_UNITS),
-            (INPUT_NAMES, self.U, "", _INPUT_UNITS),
-            *cmd,
-            (ROTOR_NAMES, self.w, "", ("",) * 4),
-            (ROTOR_NAMES, self.saturated, "sat_", ("",) * 4),
-            (DISTURBANCE_NAMES, self.d_true, "d_", _DIST_UNITS),
-            (DISTURBANCE_NAMES, self.d_est, "dhat_", _DIST_UNITS),
-            (("x", "y", "z"), self.ref_pos, "ref_", ("m",) * 3),
-        )
-
     def columns(self) -> dict[str, np.ndarray]:
-        """The plant-rate time series as named columns."""
-        cols: dict[str, np.ndarray] = {"t": self.t}
-        for names, arr, prefix, _ in self._groups():
-            for i, name in enumerate(names):
-                cols[prefix + name] = arr[:, i]
-        cols["ref_psi"] = self.ref_yaw
-        return cols
+        """The logged time series held in memory as named columns (:func:`series_columns`)."""
+        return series_columns(self.__dict__)
 
     def units(self) -> dict[str, str]:
         """Unit of each column (SI, radians; ``""`` for rotor commands and flags)."""
         out = {"t": "s"}
-        for names, _, prefix, units in self._groups():
+        for names, _, prefix, units in _groups(self.__dict__):
             out.update({prefix + n: u for n, u in zip(names, units, strict=True)})
         out["ref_psi"] = "rad"
         return out
 
     def to_pandas(self) -> Any:
-        """The plant-rate time series as a :class:`pandas.DataFrame`."""
+        """The logged time series as a :class:`pandas.DataFrame`: all of it, read from
+        :attr:`series_file` when the flight wrote it there."""
         import pandas as pd
 
+        if self.series_file is not None:
+            return pd.read_parquet(self.series_file)
         return pd.DataFrame(self.columns())
 
     def tables(self) -> dict[str, Any]:
@@ -146,11 +168,21 @@ class SimResult:
         import pandas as pd
 
         frames = []
+        # the text columns as categories, the same in every loop's frame: a small code per
+        # row, not a string object per row (a long flight has hundreds of thousands)
+        loop_names = list(self.loops)
+        texts = {
+            key: sorted({str(v) for log in self.loops.values() for v in np.unique(log[key])})
+            for key in ("status", "fallback")
+        }
         for loop, log in self.loops.items():
             info = self.loop_info[loop]
             n = len(log["t"])
-            cols: dict[str, Any] = {"loop": np.full(n, loop)}
+            code = np.full(n, loop_names.index(loop))
+            cols: dict[str, Any] = {"loop": pd.Categorical.from_codes(code, loop_names)}
             cols.update({key: log[key] for key in _LOOP_SCALARS})
+            for key, values in texts.items():
+                cols[key] = pd.Categorical(log[key], categories=values)
             for prefix, names in (("ref_", info.outputs), ("u_", info.inputs)):
                 arr = np.reshape(log[prefix.rstrip("_")], (n, len(names)))
                 cols.update({prefix + name: arr[:, i] for i, name in enumerate(names)})

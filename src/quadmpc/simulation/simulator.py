@@ -25,9 +25,11 @@ import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
+import pandas as pd
 
 from quadmpc._threads import one_blas_thread
 from quadmpc._validate import as_array, integer_multiple, positive
@@ -39,8 +41,9 @@ from quadmpc.references import PathLike, ReferenceLike
 from quadmpc.result import Termination
 from quadmpc.simulation.metrics import PlantRateMetrics
 from quadmpc.simulation.plant import Plant
-from quadmpc.simulation.result import SimResult
+from quadmpc.simulation.result import SimResult, series_columns
 from quadmpc.simulation.sensors import SensorSuite
+from quadmpc.simulation.series import KEPT_ROWS, SeriesWriter
 
 
 class DisturbanceLike(Protocol):
@@ -123,8 +126,11 @@ def _steps(period: float, dt: float, name: str) -> int:
 class _Log:
     """The logged rows of a run: every ``every``-th plant step and the last one, as ``dtype``.
 
-    Rows arrive in time order, a stretch of the plant grid at a time (:meth:`add`); the
-    arrays are sized for the whole run at the log rate up front.
+    Rows arrive in time order, a stretch of the plant grid at a time (:meth:`add`). Without
+    a ``writer`` every logged row is kept, in arrays sized for the whole run up front; with
+    one, every logged row goes to the writer (a :class:`~quadmpc.simulation.series.
+    SeriesWriter`) and every ``keep``-th of them (and the last) is kept, at most
+    :data:`~quadmpc.simulation.series.KEPT_ROWS`.
     """
 
     _FIELDS = (
@@ -137,32 +143,45 @@ class _Log:
         ("ref_pos", 3),
     )
 
-    def __init__(self, n_steps: int, every: int, dtype: np.dtype) -> None:
+    def __init__(
+        self, n_steps: int, every: int, dtype: np.dtype, dt: float, writer: SeriesWriter | None
+    ) -> None:
         rows = n_steps // every + 2
-        self.every = every
-        self.k = np.empty(rows, dtype=np.int64)
-        self.arrays = {name: np.empty((rows, cols), dtype) for name, cols in self._FIELDS}
-        self.arrays["ref_yaw"] = np.empty(rows, dtype)
-        self.arrays["saturated"] = np.empty((rows, 4), dtype=bool)
+        self.every, self.dtype, self.dt, self.writer = every, dtype, dt, writer
+        self.keep = 1 if writer is None else max(1, -(-rows // KEPT_ROWS))
+        kept = rows // self.keep + 2
+        self.k = np.empty(kept, dtype=np.int64)
+        self.arrays = {name: np.empty((kept, cols), dtype) for name, cols in self._FIELDS}
+        self.arrays["ref_yaw"] = np.empty(kept, dtype)
+        self.arrays["saturated"] = np.empty((kept, 4), dtype=bool)
         self.size = 0
+        self.logged = 0  # rows logged so far, kept or not
 
     def add(self, k0: int, rows: Mapping[str, np.ndarray], *, last: bool) -> None:
-        """Plant steps ``k0, k0 + 1, …`` (``rows`` by field); keep those on the log grid,
+        """Plant steps ``k0, k0 + 1, …`` (``rows`` by field); log those on the log grid,
         and the last one if ``last``."""
         n = len(rows["x"])
         pick = np.arange(-k0 % self.every, n, self.every)
         if last and (pick.size == 0 or pick[-1] != n - 1):
             pick = np.append(pick, n - 1)
-        end = self.size + pick.size
-        self.k[self.size : end] = k0 + pick
+        if self.writer is not None and pick.size:
+            logged = {name: rows[name][pick].astype(arr.dtype) for name, arr in self.arrays.items()}
+            logged["t"] = (k0 + pick) * self.dt
+            self.writer.write(pd.DataFrame(series_columns(logged)))
+        kept = pick[(self.logged + np.arange(pick.size)) % self.keep == 0]
+        if last and pick.size and (kept.size == 0 or kept[-1] != pick[-1]):
+            kept = np.append(kept, pick[-1])
+        self.logged += pick.size
+        end = self.size + kept.size
+        self.k[self.size : end] = k0 + kept
         for name, arr in self.arrays.items():
-            arr[self.size : end] = rows[name][pick]
+            arr[self.size : end] = rows[name][kept]
         self.size = end
 
-    def result(self, dt: float) -> dict[str, np.ndarray]:
-        """The logged arrays, trimmed, with their times ``t``."""
+    def result(self) -> dict[str, np.ndarray]:
+        """The kept arrays, trimmed, with their times ``t``."""
         out = {name: arr[: self.size] for name, arr in self.arrays.items()}
-        out["t"] = self.k[: self.size] * dt
+        out["t"] = self.k[: self.size] * self.dt
         return out
 
 
@@ -221,6 +240,7 @@ def simulate(
     progress: Callable[[float], None] | None = None,
     log_period: float | None = None,
     log_dtype: Any = np.float64,
+    series_file: str | Path | None = None,
 ) -> SimResult:
     """Fly ``controller`` on ``plant`` along ``reference`` in closed loop; return the log.
 
@@ -262,6 +282,11 @@ def simulate(
         base period, ``dt`` logs every plant step. The last step is always logged.
     log_dtype
         Floating type of the logged signals (``numpy.float32`` halves the log).
+    series_file
+        Write the logged time series to this Parquet file as the flight goes (its columns
+        those of :meth:`SimResult.to_pandas`), and keep in memory only every k-th logged
+        row, at most :data:`~quadmpc.simulation.series.KEPT_ROWS`: memory then does not
+        grow with the flight. The file is complete and valid however the run ends.
 
     Returns
     -------
@@ -289,6 +314,7 @@ def simulate(
             progress=progress,
             log_period=controller.base_period if log_period is None else log_period,
             log_dtype=np.dtype(log_dtype),
+            series_file=None if series_file is None else Path(series_file),
         )
 
 
@@ -309,6 +335,7 @@ def _simulate(
     progress: Callable[[float], None] | None,
     log_period: float,
     log_dtype: np.dtype,
+    series_file: Path | None,
 ) -> SimResult:
     wall0 = time.perf_counter()
     per_tick = _steps(controller.base_period, dt, "controller base period")
@@ -317,7 +344,9 @@ def _simulate(
     n_steps = _steps(duration, dt, "duration")
     if log_dtype.kind != "f":
         raise ParameterError(f"log_dtype: expected a floating type, got {log_dtype}")
-    log = _Log(n_steps, _steps(log_period, dt, "log period"), log_dtype)
+    every = _steps(log_period, dt, "log period")
+    writer = None if series_file is None else SeriesWriter(series_file)
+    log = _Log(n_steps, every, log_dtype, dt, writer)
     # The reference at the controller calls, for the envelope's tracking-error check.
     ref_calls = reference.sample(np.arange(0, n_steps, per_tick) * dt).pos
     jump = float(np.max(np.linalg.norm(np.diff(ref_calls, axis=0), axis=1), initial=0.0))
@@ -467,14 +496,19 @@ def _simulate(
             arr[end] = arr[end - 1]
     elif filled == 0:
         d_est[0] = np.nan
-    flush(last)
-    flush(last + 1, last=True)
+    try:
+        flush(last)
+        flush(last + 1, last=True)
+    finally:
+        if writer is not None:
+            writer.close()
     if progress is not None:
         progress(1.0)
     wall = time.perf_counter() - wall0
-    logged = log.result(dt)
+    logged = log.result()
     return SimResult(
         name=name,
+        series_file=series_file,
         loops=controller.logs(),
         loop_info=controller.loop_info(),
         params=plant.params,

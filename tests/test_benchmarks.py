@@ -1,0 +1,77 @@
+"""The benchmark scripts run against the current API (issue 12), each with tiny sizes.
+
+Their figures are measurements, quoted in ``benchmarks/README.md`` and the README, and not
+checked here (timings do not belong in unit tests); what is checked is that every script
+runs to its end and prints each of its lines, so that a change of the API cannot leave a
+benchmark broken unnoticed.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
+_NUMBER = r"\d+(\.\d+)?"
+
+
+def _run(script: str, *args: str) -> str:
+    proc = subprocess.run(
+        [sys.executable, str(BENCH / script), *args],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        env={**os.environ, "MPLBACKEND": "Agg"},
+    )
+    assert proc.returncode == 0, proc.stderr
+    return proc.stdout
+
+
+def _lines(out: str, patterns: list[str]) -> None:
+    for pattern in patterns:
+        assert re.search(pattern, out), (pattern, out)
+
+
+@pytest.mark.slow
+def test_run_all_prints_every_figure_of_issue_12():
+    out = _run("run_all.py", "--quick", "--skip-baselines")  # bench_mpc.py included
+    _lines(
+        out,
+        [
+            rf"thesis-fig-4\.13: steady state {_NUMBER}x real time with one BLAS thread, "
+            rf"{_NUMBER}x with the BLAS default",
+            r"thesis-fig-3\.6: steady state",
+            r"crazyflie-circle: steady state",
+            rf"end to end \(figures, warm cache\): {_NUMBER} s; flown for 2 s: {_NUMBER} s, "
+            rf"peak {_NUMBER} MiB",
+            rf"peak memory: 2 s {_NUMBER} MiB \(1\.00x\), 4 s {_NUMBER} MiB \({_NUMBER}x\); "
+            rf"Parquet {_NUMBER} MiB per simulated min",
+            rf"campaign of 4 runs .*: 1 worker {_NUMBER} s, 2 workers {_NUMBER} s .* runs/min",
+            r"Fig\. 4\.13 circle, SISO loops \(all ticks\)",
+            r"\nx +30 +30 +0/\d+ +\d",  # the x loop's row, with its number of calls
+            r"x loop floors: kernel call with an empty body",
+            r"Active-set path, square-wave reference",
+            r"\nouter +30 +90 +\d+/200",
+        ],
+    )
+
+
+@pytest.mark.slow
+def test_the_other_benchmarks_run():
+    _lines(
+        _run("bench_sim.py", "--repeats", "1"),
+        [r"real-time factor \d+x", r"naive loop .* real-time factor \d+x", r"ratio naive"],
+    )
+    _lines(
+        _run("bench_baselines.py", "--repeats", "1", "--duration", "0.5"),
+        [r"mpc-central: per-tick solve median \d+ us", r"nmpc / mpc-central median solve time"],
+    )
+    _lines(
+        _run("bench_allocation.py", "--repeats", "1", "--demands", "20"),
+        [r"\| healthy \| \d", r"\| rotor 1 at 50 % \| \d"],
+    )

@@ -1,0 +1,87 @@
+"""A flight writing its time series to a file as it goes (issue 12: flat memory).
+
+The file holds exactly the rows an in-memory run logs; the result keeps every k-th logged
+row (and the last), at most ``KEPT_ROWS``; the file is valid however the run ends; saving
+puts it in place without rewriting it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+
+import quadmpc.simulation.series as series
+import quadmpc.simulation.simulator as simulator
+from quadmpc.io import load_result, load_scenario, save_result, simulate_scenario
+from quadmpc.result import Termination
+
+
+@pytest.fixture
+def small_buffers(monkeypatch):
+    """Keep at most 50 rows in memory; row groups of at least 120 rows."""
+    monkeypatch.setattr(simulator, "KEPT_ROWS", 50)
+    monkeypatch.setattr(series, "ROW_GROUP", 120)
+
+
+def _scenario(**changes):
+    return load_scenario("thesis-fig-3.9", {"duration": 30.0, **changes})
+
+
+def test_the_file_holds_every_logged_row_and_memory_every_kth(small_buffers, tmp_path):
+    sc = _scenario()
+    memory = simulate_scenario(sc)
+    streamed = simulate_scenario(sc, series_file=tmp_path / "s.parquet")
+    whole = memory.to_pandas()
+    assert len(whole) > 50  # more rows than are kept
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "s.parquet"), whole)
+    pd.testing.assert_frame_equal(streamed.to_pandas(), whole)
+    # every k-th logged row and the last, k the smallest stride leaving at most 50 (+ last)
+    k = -(-(len(whole) + 1) // 50)
+    rows = [*range(0, len(whole), k)]
+    rows += [] if rows[-1] == len(whole) - 1 else [len(whole) - 1]
+    assert np.array_equal(streamed.t, memory.t[rows])
+    assert np.array_equal(streamed.x, memory.x[rows])
+    assert len(streamed.t) <= 51
+    assert pq.ParquetFile(tmp_path / "s.parquet").metadata.num_row_groups >= 2
+    assert streamed.metrics["rmse_position"] == memory.metrics["rmse_position"]
+
+
+def test_float32_logs_stream_as_float32(tmp_path):
+    sc = _scenario(log={"precision": "float32"})
+    frame = simulate_scenario(sc, series_file=tmp_path / "s.parquet").to_pandas()
+    assert frame["x"].dtype == np.float32 and frame["t"].dtype == np.float64
+    pd.testing.assert_frame_equal(frame, simulate_scenario(sc).to_pandas())
+
+
+def test_an_interrupted_flight_leaves_a_valid_file_of_what_it_flew(tmp_path):
+    calls = []
+
+    def progress(fraction: float) -> None:
+        calls.append(fraction)
+        if len(calls) == 40:
+            raise KeyboardInterrupt
+
+    sc = _scenario()
+    result = sc.run(progress, series_file=tmp_path / "s.parquet")
+    assert result.termination is Termination.INTERRUPTED
+    frame = pd.read_parquet(tmp_path / "s.parquet")
+    assert 0 < frame["t"].iloc[-1] < 30.0
+    assert frame["t"].iloc[-1] == pytest.approx(result.t[-1])
+
+
+def test_saving_puts_the_file_in_place(tmp_path):
+    sc = _scenario()
+    in_place = tmp_path / "run"
+    in_place.mkdir()
+    result = simulate_scenario(sc, series_file=in_place / "timeseries.parquet")
+    before = (in_place / "timeseries.parquet").stat().st_mtime_ns
+    save_result(result, in_place, scenario=sc)
+    assert (in_place / "timeseries.parquet").stat().st_mtime_ns == before  # not rewritten
+    elsewhere = tmp_path / "copy"
+    save_result(result, elsewhere, scenario=sc, csv=True)
+    for folder in (in_place, elsewhere):
+        loaded = load_result(folder)
+        pd.testing.assert_frame_equal(loaded.to_pandas(), result.to_pandas())
+    assert len(pd.read_csv(elsewhere / "timeseries.csv")) == len(result.to_pandas())
