@@ -4,6 +4,7 @@ tests' profile."""
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 import pytest
 from hypothesis import settings
@@ -28,3 +29,30 @@ def preset_scenarios() -> dict[str, object]:
 def preset_results(preset_scenarios) -> dict[str, object]:
     """Every preset run once: quadrotor flights and LADRC experiments."""
     return {name: quadmpc.simulate_scenario(sc) for name, sc in preset_scenarios.items()}
+
+
+@pytest.fixture
+def failing_saves(monkeypatch):
+    """``fail(error, patch=monkeypatch)``: from then on (until ``patch`` is undone) every
+    Parquet file written while saving a run leaves half a file and raises ``error`` (a full
+    disk, an interruption). The series a flight streams to its file as it goes is written
+    by the simulator and not affected."""
+    import pandas as pd
+
+    from quadmpc.io import files
+    from quadmpc.simulation.series import SeriesWriter
+
+    def fail(error: BaseException, patch: pytest.MonkeyPatch = monkeypatch) -> None:
+        def half_written(self, path, *args, **kwargs):
+            Path(path).write_bytes(b"PAR1 half")
+            raise error
+
+        class HalfWriter(SeriesWriter):
+            def close(self) -> None:
+                self.path.write_bytes(b"PAR1 half")
+                raise error
+
+        patch.setattr(pd.DataFrame, "to_parquet", half_written)
+        patch.setattr(files, "SeriesWriter", HalfWriter)
+
+    return fail

@@ -293,23 +293,18 @@ def _listing(folder: Path) -> list[str]:
     return sorted(p.name for p in folder.iterdir())
 
 
-def test_an_error_while_saving_leaves_no_partial_file(tmp_path, monkeypatch):
-    real = pd.DataFrame.to_parquet
-
-    def half_written(self, path, *args, **kwargs):
-        Path(path).write_bytes(b"PAR1 half")
-        raise OSError(28, "No space left on device")
-
-    monkeypatch.setattr(pd.DataFrame, "to_parquet", half_written)
+def test_an_error_while_saving_leaves_no_partial_file(tmp_path, monkeypatch, failing_saves):
     out = tmp_path / "run"
-    result = CliRunner().invoke(cli.app, ["run", "thesis-fig-4.13", "--set", "duration=1",
-                                          "--no-plot", "--out", str(out)])  # fmt: skip
-    monkeypatch.setattr(pd.DataFrame, "to_parquet", real)
+    with monkeypatch.context() as patch:
+        failing_saves(OSError(28, "No space left on device"), patch)
+        result = CliRunner().invoke(cli.app, ["run", "thesis-fig-4.13", "--set", "duration=1",
+                                              "--no-plot", "--out", str(out)])  # fmt: skip
     assert result.exit_code == 1
     assert "error: saving failed: No space left on device" in result.output
     assert "Traceback" not in result.output
-    # Nothing half-written under a final name, no temporary left over.
-    assert _listing(out) == ["manifest.json", "metrics.json", "scenario.yaml"]
+    # Nothing half-written under a final name, no temporary left over; the series, written
+    # whole as the flight went, is kept.
+    assert _listing(out) == ["manifest.json", "metrics.json", "scenario.yaml", "timeseries.parquet"]
     assert _listing(tmp_path) == ["run"]
     record = json.loads((out / "metrics.json").read_text())
     assert record["termination"] == "error"
@@ -321,7 +316,7 @@ def test_an_error_while_saving_leaves_no_partial_file(tmp_path, monkeypatch):
     ("error", "code"), [(SimulationError("solver exploded"), 1), (KeyboardInterrupt(), 130)]
 )
 def test_an_error_during_the_simulation_is_recorded(tmp_path, monkeypatch, error, code):
-    def failing(self, progress=None):
+    def failing(self, progress=None, series_file=None):
         progress(0.5)
         raise error
 

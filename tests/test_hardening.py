@@ -213,22 +213,14 @@ def test_14_8_an_output_folder_that_cannot_be_made_is_refused_before_flying(here
     assert result.exit_code == 2 and result.output.startswith("error: --out /proc/quadmpc-test")
 
 
-def _disk_full(monkeypatch):
-    def full(self, path, *args, **kwargs):
-        Path(path).write_bytes(b"PAR1 half")
-        raise OSError(28, "No space left on device", str(path))
-
-    monkeypatch.setattr(pd.DataFrame, "to_parquet", full)
-
-
-def test_14_9_overwrite_replaces_a_run_as_a_whole(here, monkeypatch):
+def test_14_9_overwrite_replaces_a_run_as_a_whole(here, monkeypatch, failing_saves):
     first = ["run", "thesis-fig-3.9", "--set", "duration=1", "--out", "o", "--csv"]
     assert invoke(first, timeout=60).exit_code == 0
     before = {p.name: p.read_bytes() for p in (here / "o").iterdir()}
     assert "timeseries.csv" in before and "positions.png" in before
     # a failed overwrite (full disk) leaves the previous run as it was
     with monkeypatch.context() as patch:
-        _disk_full(patch)
+        failing_saves(OSError(28, "No space left on device"), patch)
         result = invoke(["run", "thesis-fig-3.9", "--set", "duration=0.5", "--out", "o",
                          "--overwrite", "--no-plot"], timeout=60)  # fmt: skip
     assert result.exit_code == 1
@@ -250,18 +242,17 @@ def test_14_9_overwrite_replaces_a_run_as_a_whole(here, monkeypatch):
 
 
 # -- 11. interruptions while saving or drawing ---------------------------------------------------
-def test_14_11_an_interruption_while_saving_leaves_no_temporary_file(here, monkeypatch):
-    def interrupted(self, path, *args, **kwargs):
-        Path(path).write_bytes(b"PAR1 half")
-        raise KeyboardInterrupt
-
-    monkeypatch.setattr(pd.DataFrame, "to_parquet", interrupted)
+def test_14_11_an_interruption_while_saving_leaves_no_temporary_file(here, failing_saves):
+    failing_saves(KeyboardInterrupt())
     result = invoke(["run", "thesis-fig-3.9", "--set", "duration=0.5", "--out", "o"], timeout=60)
     assert result.exit_code == 130
     assert "interrupted during saving" in result.output
     files = [p.name for p in here.rglob("*")]
     assert not [name for name in files if name.endswith(".tmp")], files
-    assert sorted(files) == ["manifest.json", "metrics.json", "o", "scenario.yaml"]
+    # the series, written as the flight went, is whole; what saving wrote is not kept
+    expected = ["manifest.json", "metrics.json", "o", "scenario.yaml", "timeseries.parquet"]
+    assert sorted(files) == expected
+    assert len(pd.read_parquet(here / "o" / "timeseries.parquet")) == 6  # 0.5 s at 10 Hz, t = 0
 
 
 def test_14_11_an_interruption_while_drawing_keeps_the_run(here, monkeypatch):

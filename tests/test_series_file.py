@@ -85,3 +85,34 @@ def test_saving_puts_the_file_in_place(tmp_path):
         loaded = load_result(folder)
         pd.testing.assert_frame_equal(loaded.to_pandas(), result.to_pandas())
     assert len(pd.read_csv(elsewhere / "timeseries.csv")) == len(result.to_pandas())
+
+
+def test_the_envelope_samples_the_reference_a_chunk_of_calls_at_a_time(monkeypatch):
+    # the reference at every controller call, for the tracking-error check, is sampled in
+    # chunks (flat memory); the positions and the largest jump are those of the whole grid
+    monkeypatch.setattr(simulator, "CALL_CHUNK", 333)
+    reference = load_scenario("thesis-fig-4.13").make_reference()
+    whole = reference.sample(np.arange(0, 40_000, 10) * 0.001).pos
+    calls = simulator._CallPositions(reference, 40_000, 10, 0.001)
+    jump = float(np.max(np.linalg.norm(np.diff(whole, axis=0), axis=1)))
+    assert calls.largest_jump() == jump > 0
+    assert all(np.array_equal(calls[j], whole[j]) for j in (0, 332, 333, 3999, 1, 2000))
+
+
+def test_a_flight_that_raises_still_closes_its_file(monkeypatch, tmp_path):
+    # a bug mid-flight (here in the metrics, after the first stretch was logged) propagates,
+    # and the file holds, valid, what was logged before it
+    real = simulator.PlantRateMetrics.add
+    calls = []
+
+    def add(self, *args):
+        calls.append(1)
+        if len(calls) == 2:
+            raise RuntimeError("a bug")
+        return real(self, *args)
+
+    monkeypatch.setattr(simulator.PlantRateMetrics, "add", add)
+    with pytest.raises(RuntimeError, match="a bug"):
+        simulate_scenario(_scenario(), series_file=tmp_path / "s.parquet")
+    frame = pd.read_parquet(tmp_path / "s.parquet")
+    assert 0 < len(frame) < 301 and frame["t"].iloc[0] == 0.0

@@ -14,7 +14,7 @@ this protocol, never by its type:
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from enum import StrEnum
 from typing import Any, ClassVar, Protocol, runtime_checkable
 
@@ -80,6 +80,10 @@ class RunResult(Protocol):
 
     def tables(self) -> dict[str, Any]:
         """Further tables by file stem (e.g. ``{"loops": DataFrame}``), possibly empty."""
+
+    def table_parts(self) -> dict[str, Iterator[Any]]:
+        """:meth:`tables` as iterators of frames of the same columns (saved one row group
+        after another, never whole in memory)."""
 
     def info(self) -> dict[str, Any]:
         """Plain data describing the run (parameters, loop layout) for :meth:`from_saved`."""

@@ -22,7 +22,7 @@ figures (:mod:`quadmpc.adrc.figures`), termination.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 from typing import Any, ClassVar, Literal
@@ -361,6 +361,10 @@ class LadrcResult:
         return pd.DataFrame(self.columns())
 
     def tables(self) -> dict[str, Any]:
+        """No further tables."""
+        return {}
+
+    def table_parts(self) -> dict[str, Iterator[Any]]:
         """No further tables."""
         return {}
 

@@ -225,12 +225,13 @@ class LoopLog:
         self._slack = np.empty(cap)
 
     def _grow(self) -> None:
-        old = self.arrays_raw()
-        cap = self._t.size * 2 or self._CHUNK
+        # called on a full buffer below the limit: it has not wrapped, storage order is time
+        n = self._t.size
+        cap = n * 2 or self._CHUNK
         if self.limit is not None:
             cap = min(cap, self.limit)
+        old = self._columns()
         self._alloc(cap)
-        n = old[0].size
         for dst, src in zip(self._columns(), old, strict=True):
             dst[:n] = src
 
@@ -281,10 +282,13 @@ class LoopLog:
         return self._count
 
     def arrays_raw(self) -> tuple[np.ndarray, ...]:
-        """The kept records in chronological order, as the internal column tuple."""
+        """The kept records in chronological order, as the internal column tuple: views
+        while the buffer has not wrapped (later records go after them, growing the buffer
+        copies it), copies otherwise."""
         cap = self._t.size
-        n = min(self._count, cap)
-        order = np.arange(n) if self._count <= cap else (np.arange(n) + self._count) % cap
+        if self._count <= cap:
+            return tuple(col[: self._count] for col in self._columns())
+        order = (np.arange(cap) + self._count) % cap
         return tuple(col[order] for col in self._columns())
 
     def arrays(self) -> dict[str, np.ndarray]:

@@ -35,7 +35,7 @@ import os
 import re
 import secrets
 import shutil
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from contextlib import contextmanager
 from enum import Enum
 from pathlib import Path
@@ -57,7 +57,7 @@ from quadmpc.io.scenario import (
 )
 from quadmpc.result import RunResult, Termination
 from quadmpc.simulation import SimResult
-from quadmpc.simulation.series import parquet_options
+from quadmpc.simulation.series import SeriesWriter, parquet_options
 
 SCENARIO_FILE = "scenario.yaml"
 TIMESERIES_FILE = "timeseries.parquet"
@@ -147,6 +147,20 @@ def write_table(folder: Path, name: str, frame: pd.DataFrame) -> Path:
     return final
 
 
+def write_parts(folder: Path, name: str, parts: Iterable[pd.DataFrame]) -> Path:
+    """Write frames of the same columns as one Parquet file, atomically, a part at a
+    time (:class:`~quadmpc.simulation.series.SeriesWriter`)."""
+    final = inside(folder, name)
+    with atomic_path(final) as tmp:
+        writer = SeriesWriter(tmp)
+        try:
+            for part in parts:
+                writer.write(part)
+        finally:
+            writer.close()
+    return final
+
+
 def status_record(result: RunResult) -> dict[str, Any]:
     """What ``metrics.json`` holds: kind, name, termination, message, timing, metrics, info."""
     return {
@@ -196,8 +210,8 @@ def save_result(
         written.append(final)
     if csv:
         written.append(write_table(out_dir, TIMESERIES_CSV, result.to_pandas()))
-    for stem, table in result.tables().items():
-        written.append(write_table(out_dir, f"{stem}.parquet", table))
+    for stem, parts in result.table_parts().items():
+        written.append(write_parts(out_dir, f"{stem}.parquet", parts))
     record = status_record(result)
     if scenario is not None:
         record["warnings"] = scenario.warnings()

@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
@@ -167,27 +167,49 @@ class SimResult:
         status, fallback, solve time, iterations, slack), columns named by the loop."""
         import pandas as pd
 
-        frames = []
-        # the text columns as categories, the same in every loop's frame: a small code per
-        # row, not a string object per row (a long flight has hundreds of thousands)
+        return {
+            stem: pd.concat(parts, ignore_index=True)
+            for stem, parts in ((s, list(p)) for s, p in self.table_parts().items())
+        }
+
+    def table_parts(self) -> dict[str, Iterator[Any]]:
+        """:meth:`tables` a loop at a time: frames of the same columns (each the whole
+        table's, NaN where a column is another loop's), made as they are read, so that a
+        long flight's solve table is never whole in memory when it is saved."""
+        import pandas as pd
+
+        # the text columns as categories, the same in every part: a small code per row,
+        # not a string object per row (a long flight has hundreds of thousands)
         loop_names = list(self.loops)
         texts = {
             key: sorted({str(v) for log in self.loops.values() for v in np.unique(log[key])})
             for key in ("status", "fallback")
         }
-        for loop, log in self.loops.items():
-            info = self.loop_info[loop]
-            n = len(log["t"])
-            code = np.full(n, loop_names.index(loop))
-            cols: dict[str, Any] = {"loop": pd.Categorical.from_codes(code, loop_names)}
-            cols.update({key: log[key] for key in _LOOP_SCALARS})
-            for key, values in texts.items():
-                cols[key] = pd.Categorical(log[key], categories=values)
-            for prefix, names in (("ref_", info.outputs), ("u_", info.inputs)):
-                arr = np.reshape(log[prefix.rstrip("_")], (n, len(names)))
-                cols.update({prefix + name: arr[:, i] for i, name in enumerate(names)})
-            frames.append(pd.DataFrame(cols))
-        return {"loops": pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()}
+        named = {
+            loop: [(p, names) for p, names in (("ref_", info.outputs), ("u_", info.inputs))]
+            for loop, info in self.loop_info.items()
+            if loop in self.loops
+        }
+        columns = ["loop", *_LOOP_SCALARS]
+        columns += [p + n for groups in named.values() for p, names in groups for n in names]
+        columns = list(dict.fromkeys(columns))
+
+        def parts() -> Iterator[Any]:
+            if not self.loops:
+                yield pd.DataFrame()
+            for loop, log in self.loops.items():
+                n = len(log["t"])
+                code = np.full(n, loop_names.index(loop))
+                cols: dict[str, Any] = {"loop": pd.Categorical.from_codes(code, loop_names)}
+                cols.update({key: log[key] for key in _LOOP_SCALARS})
+                for key, values in texts.items():
+                    cols[key] = pd.Categorical(log[key], categories=values)
+                for prefix, names in named[loop]:
+                    arr = np.reshape(log[prefix.rstrip("_")], (n, len(names)))
+                    cols.update({prefix + name: arr[:, i] for i, name in enumerate(names)})
+                yield pd.DataFrame(cols).reindex(columns=columns)
+
+        return {"loops": parts()}
 
     def info(self) -> dict[str, Any]:
         """Plain data for :meth:`from_saved`: the vehicle, the loops, the reference kind."""

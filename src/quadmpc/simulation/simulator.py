@@ -218,6 +218,43 @@ class _Feed:
         self.next = k1
 
 
+class _CallPositions:
+    """The reference position at each controller call ``j`` (plant step ``j·per_tick``),
+    sampled :data:`CALL_CHUNK` calls at a time: memory does not grow with the flight."""
+
+    def __init__(self, reference: ReferenceLike, n_steps: int, per_tick: int, dt: float) -> None:
+        self._reference, self._per_tick, self._dt = reference, per_tick, dt
+        self._calls = -(-n_steps // per_tick)
+        self._start, self._pos = 0, np.empty((0, 3))
+
+    def _sample(self, j0: int, j1: int) -> np.ndarray:
+        steps = np.arange(
+            j0 * self._per_tick, min(j1, self._calls) * self._per_tick, self._per_tick
+        )
+        return self._reference.sample(steps * self._dt).pos
+
+    def __getitem__(self, j: int) -> np.ndarray:
+        if not self._start <= j < self._start + len(self._pos):
+            self._start, self._pos = j, self._sample(j, j + CALL_CHUNK)
+        return self._pos[j - self._start]
+
+    def largest_jump(self) -> float:
+        """The largest distance between the positions at two consecutive calls (m)."""
+        jump, last = 0.0, None
+        for j0 in range(0, self._calls, CALL_CHUNK):
+            pos = self._sample(j0, j0 + CALL_CHUNK)
+            if last is not None:
+                pos = np.vstack([last, pos])
+            jump = max(
+                jump, float(np.max(np.linalg.norm(np.diff(pos, axis=0), axis=1), initial=0.0))
+            )
+            last = pos[-1:]
+        return jump
+
+
+#: Controller calls whose reference positions are sampled at once (envelope checks).
+CALL_CHUNK = 10_000
+
 #: Plant steps simulated between two flushes of the full-rate buffers into the log and the
 #: metrics (about 10 s at 1 kHz): the buffers' memory does not grow with the flight.
 CHUNK_STEPS = 10_000
@@ -297,8 +334,10 @@ def simulate(
     ParameterError
         A period that is not a multiple of ``dt``, or a wrong ``x0``.
     """
-    with one_blas_thread():
-        return _simulate(
+    writer = None if series_file is None else SeriesWriter(series_file)
+    try:
+        with one_blas_thread():
+            return _simulate(
             plant if isinstance(plant, Plant) else Plant(plant),
             controller,
             reference,
@@ -312,10 +351,13 @@ def simulate(
             name=name,
             meta=meta,
             progress=progress,
-            log_period=controller.base_period if log_period is None else log_period,
-            log_dtype=np.dtype(log_dtype),
-            series_file=None if series_file is None else Path(series_file),
-        )
+                log_period=controller.base_period if log_period is None else log_period,
+                log_dtype=np.dtype(log_dtype),
+                writer=writer,
+            )
+    finally:  # a valid file however the run ends, even by an error
+        if writer is not None:
+            writer.close()
 
 
 def _simulate(
@@ -335,7 +377,7 @@ def _simulate(
     progress: Callable[[float], None] | None,
     log_period: float,
     log_dtype: np.dtype,
-    series_file: Path | None,
+    writer: SeriesWriter | None,
 ) -> SimResult:
     wall0 = time.perf_counter()
     per_tick = _steps(controller.base_period, dt, "controller base period")
@@ -344,13 +386,10 @@ def _simulate(
     n_steps = _steps(duration, dt, "duration")
     if log_dtype.kind != "f":
         raise ParameterError(f"log_dtype: expected a floating type, got {log_dtype}")
-    every = _steps(log_period, dt, "log period")
-    writer = None if series_file is None else SeriesWriter(series_file)
-    log = _Log(n_steps, every, log_dtype, dt, writer)
+    log = _Log(n_steps, _steps(log_period, dt, "log period"), log_dtype, dt, writer)
     # The reference at the controller calls, for the envelope's tracking-error check.
-    ref_calls = reference.sample(np.arange(0, n_steps, per_tick) * dt).pos
-    jump = float(np.max(np.linalg.norm(np.diff(ref_calls, axis=0), axis=1), initial=0.0))
-    error_limit = envelope.error_limit(plant.params) + jump
+    ref_calls = _CallPositions(reference, n_steps, per_tick, dt)
+    error_limit = envelope.error_limit(plant.params) + ref_calls.largest_jump()
     seeds = np.random.SeedSequence(seed).spawn(len(disturbances) + 1)
     feed = _Feed(disturbances, seeds, n_steps + 1, dt)
     sampler = (
@@ -496,19 +535,17 @@ def _simulate(
             arr[end] = arr[end - 1]
     elif filled == 0:
         d_est[0] = np.nan
-    try:
-        flush(last)
-        flush(last + 1, last=True)
-    finally:
-        if writer is not None:
-            writer.close()
+    flush(last)
+    flush(last + 1, last=True)
+    if writer is not None:
+        writer.close()  # complete before the result names it
     if progress is not None:
         progress(1.0)
     wall = time.perf_counter() - wall0
     logged = log.result()
     return SimResult(
         name=name,
-        series_file=series_file,
+        series_file=None if writer is None else writer.path,
         loops=controller.logs(),
         loop_info=controller.loop_info(),
         params=plant.params,
