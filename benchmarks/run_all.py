@@ -14,9 +14,9 @@ one line; medians over ``--repeats`` runs:
 * peak memory and Parquet size of thesis-fig-4.13 flown for 10 min, 1 h and ``--long``
   seconds at the default log rate, each against the 10-minute flight (flat in duration:
   ratios near 1);
-* a campaign of 100 runs (thesis-fig-3.9, 2 s each) with 1 and 2 workers: wall times, the
-  throughput between the first and the last recorded run, and the fixed overhead (a
-  campaign of 2 runs);
+* a campaign of 100 runs (thesis-fig-3.9, 2 s each) with 1 and 2 workers, alternately
+  ``--repeats`` times: wall times, the throughput between the first and the last recorded
+  run, and the fixed overhead (a campaign of 2 runs);
 * the MPC per-solve figures of :mod:`bench_mpc` (against CVXPY), unless ``--skip-mpc``;
 * the nonlinear MPC's per-tick time beside the central linear MPC's
   (:mod:`bench_baselines`), unless ``--skip-baselines``.
@@ -136,17 +136,25 @@ def _campaign(folder: Path, runs: int, workers: int) -> tuple[float, float]:
     return wall, done[-1] - done[0]
 
 
-def campaign(runs: int) -> None:
+def campaign(runs: int, repeats: int) -> None:
+    """1 and 2 workers alternately, ``repeats`` times each (this machine's speed drifts
+    over tens of seconds), medians."""
+    walls: dict[int, list[float]] = {1: [], 2: []}
+    rates: dict[int, list[float]] = {1: [], 2: []}
     with tempfile.TemporaryDirectory() as tmp:
         fixed, _ = _campaign(Path(tmp, "fixed"), 2, 2)
-        one = _campaign(Path(tmp, "one"), runs, 1)
-        two = _campaign(Path(tmp, "two"), runs, 2)
-    rate = [60 * (runs - 1) / span for _, span in (one, two)]
+        for i in range(repeats):
+            for workers in (1, 2) if i % 2 == 0 else (2, 1):
+                wall, span = _campaign(Path(tmp, f"{workers}-{i}"), runs, workers)
+                walls[workers].append(wall)
+                rates[workers].append(60 * (runs - 1) / span)
+    wall = {w: statistics.median(v) for w, v in walls.items()}
+    rate = {w: statistics.median(v) for w, v in rates.items()}
     print(
-        f"campaign of {runs} runs (thesis-fig-3.9, 2 s each): 1 worker {one[0]:.1f} s, "
-        f"2 workers {two[0]:.1f} s ({one[0] / two[0]:.2f}x); between the first and the last "
-        f"run {rate[0]:.0f} and {rate[1]:.0f} runs/min ({rate[1] / rate[0]:.2f}x); fixed "
-        f"overhead (2 runs) {fixed:.1f} s"
+        f"campaign of {runs} runs (thesis-fig-3.9, 2 s each), medians of {repeats}: 1 worker "
+        f"{wall[1]:.1f} s, 2 workers {wall[2]:.1f} s ({wall[1] / wall[2]:.2f}x); between the "
+        f"first and the last run {rate[1]:.0f} and {rate[2]:.0f} runs/min "
+        f"({rate[2] / rate[1]:.2f}x); fixed overhead (2 runs) {fixed:.1f} s"
     )
 
 
@@ -164,7 +172,7 @@ def main() -> None:
     steady(repeats, 1.0 if quick else None)
     end_to_end(repeats, 1.0 if quick else None, 2.0 if quick else 3600.0)
     memory([2.0, 4.0] if quick else [600.0, 3600.0, args.long])
-    campaign(4 if quick else 100)
+    campaign(4 if quick else 100, repeats)
     if not args.skip_mpc:
         extra = ["--duration", "2", "--cvxpy-states", "2"] if quick else []
         subprocess.run(
