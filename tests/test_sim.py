@@ -271,6 +271,41 @@ def test_without_preview_the_loops_hold_the_current_reference():
     assert np.max(np.abs(with_preview.x[:, 0])) > 1e-3
 
 
+def test_a_held_reference_is_the_reference_at_the_tick_time_from_the_cache():
+    # without preview a loop's reference is the trajectory at its tick time, over the whole
+    # horizon: from the loop's grid cache on its grid, sampled directly off it
+    from quadmpc.control.preview import PreviewCache
+
+    reference = quadmpc.load_scenario("thesis-fig-4.13").make_reference()
+    cache = PreviewCache(0.1, 30, chunk=7)
+    for k in (0, 1, 6, 7, 8, 250, 3):  # across refills, and back
+        held = cache.held(reference, k)
+        direct = reference.sample(np.full(30, k * 0.1))
+        for field in ("t", "pos", "vel", "acc", "yaw", "yaw_rate"):
+            np.testing.assert_array_equal(getattr(held, field), getattr(direct, field))
+    ctrl = quadmpc.load_scenario("thesis-fig-4.13").make_controller()
+    loop = ctrl.loops["z"]
+    ctrl.reset(np.zeros(12), 0.0)
+    assert loop.schedule.due(0.0)
+    on_grid = ctrl._preview(reference, 0.0, loop)
+    off_grid = ctrl._preview(reference, 0.05, loop)  # not the loop's last tick
+    np.testing.assert_array_equal(on_grid.pos, reference.sample(np.zeros(loop.horizon)).pos)
+    np.testing.assert_array_equal(off_grid.pos, reference.sample(np.full(loop.horizon, 0.05)).pos)
+
+
+def test_a_schedule_is_on_its_tick_to_the_rounding_it_ticks_with():
+    from quadmpc.control.loops import Schedule
+
+    schedule = Schedule(0.3, "loop 'x'")
+    steps = [k for k in range(0, 40_000, 300) if k * 0.001 != (k // 300) * 0.3]
+    assert steps  # k·dt and j·Ts differ in their last bits at some ticks
+    for k in range(0, 40_000, 10):
+        t = k * 0.001
+        if schedule.due(t):
+            assert schedule.on_tick(t) and not schedule.on_tick(t + 0.01)
+    assert schedule.count == len(range(0, 40_000, 300))
+
+
 def test_priority_mixer_runs_within_limits():
     sc = quadmpc.load_scenario(
         "thesis-fig-4.13",

@@ -158,7 +158,7 @@ class QuadController(ABC):
         """The trajectory at the loop's preview times, or at ``t`` held over the horizon
         without preview (from its :class:`PreviewCache` when the loop ticks on its grid, as
         it does whenever ``update`` is called on time)."""
-        if t == loop.schedule.last_tick:
+        if loop.schedule.on_tick(t):
             k = loop.schedule.count - 1
             return (
                 loop.preview.window(ref, k) if self.settings.preview else loop.preview.held(ref, k)

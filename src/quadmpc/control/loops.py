@@ -156,6 +156,12 @@ class Schedule:
         self.skipped = 0
         self.last_tick = t0
 
+    def on_tick(self, t: float) -> bool:
+        """Whether ``t`` is the time of the last tick served, to the rounding :meth:`due`
+        allows (``k·dt`` and ``t0 + j·period`` differ in their last bits): what a caller
+        that ticks on time passes."""
+        return abs(t - self.last_tick) <= _TICK_EPS * max(1.0, abs(t)) * self.period
+
     def due(self, t: float) -> bool:
         """True (and the tick is consumed) when a tick time not yet served has been reached."""
         phase = (t - self.t0) / self.period

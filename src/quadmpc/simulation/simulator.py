@@ -128,8 +128,8 @@ class _Log:
 
     Rows arrive in time order, a stretch of the plant grid at a time (:meth:`add`). Without
     a ``writer`` every logged row is kept, in arrays sized for the whole run up front; with
-    one, every logged row goes to the writer (a :class:`~quadmpc.simulation.series.
-    SeriesWriter`) and every ``keep``-th of them (and the last) is kept, at most
+    one (a :class:`~quadmpc.simulation.series.SeriesWriter`), every logged row goes to it
+    and every ``keep``-th of them (and the last) is kept, at most
     :data:`~quadmpc.simulation.series.KEPT_ROWS`.
     """
 
@@ -147,7 +147,7 @@ class _Log:
         self, n_steps: int, every: int, dtype: np.dtype, dt: float, writer: SeriesWriter | None
     ) -> None:
         rows = n_steps // every + 2
-        self.every, self.dtype, self.dt, self.writer = every, dtype, dt, writer
+        self.every, self.dt, self.writer = every, dt, writer
         self.keep = 1 if writer is None else max(1, -(-rows // KEPT_ROWS))
         kept = rows // self.keep + 2
         self.k = np.empty(kept, dtype=np.int64)

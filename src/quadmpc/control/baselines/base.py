@@ -259,7 +259,7 @@ class BaselineController(ABC):
         """The reference at the ticks ``t + Ts·(preview_first + j)``, ``j < preview_length``
         (from the :class:`~quadmpc.control.preview.PreviewCache` when ``t`` is on the tick
         grid, as it is whenever :meth:`update` is called on time)."""
-        if t == self.schedule.last_tick:
+        if self.schedule.on_tick(t):
             return self.preview.window(reference, self.schedule.count - 2 + self.preview_first)
         offsets = self.preview_first + np.arange(self.preview_length)
         return reference.sample(t + self.Ts * offsets)
