@@ -168,8 +168,8 @@ class SimResult:
         import pandas as pd
 
         return {
-            stem: pd.concat(parts, ignore_index=True)
-            for stem, parts in ((s, list(p)) for s, p in self.table_parts().items())
+            stem: pd.concat(list(parts), ignore_index=True)
+            for stem, parts in self.table_parts().items()
         }
 
     def table_parts(self) -> dict[str, Iterator[Any]]:
