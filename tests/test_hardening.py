@@ -335,6 +335,22 @@ def test_14_10_a_signal_after_the_command_returned_leaves_its_exit_status(monkey
             signal.signal(sig, handler)
 
 
+def test_the_fork_server_keeps_its_workers_start_failures_off_the_terminal():
+    # the fork server imports the lifeline with QUADMPC_FOLLOW_PID set; its excepthook,
+    # inherited by the workers it forks, prints nothing (a worker forked while its campaign
+    # stops cannot rebuild the pool's semaphores); any other importer keeps Python's
+    code = (
+        "import sys; from quadmpc import _lifeline; "
+        "print(sys.excepthook is _lifeline._quiet_start_failure); raise FileNotFoundError(2)"
+    )
+    for follow, quiet in ((str(os.getpid()), True), (None, False)):
+        env = {k: v for k, v in ENV.items() if k != "QUADMPC_FOLLOW_PID"}
+        env.update({} if follow is None else {"QUADMPC_FOLLOW_PID": follow})
+        proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+        assert proc.stdout.strip() == str(quiet)
+        assert ("Traceback" in proc.stderr) is not quiet
+
+
 @pytest.mark.parametrize(
     ("args", "early"),
     [

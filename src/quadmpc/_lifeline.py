@@ -9,14 +9,17 @@ ends this process.
 
 The fork server imports this module first of all (before the numerical libraries, which
 take seconds to load): if the environment variable :data:`FOLLOW` names a process, the
-import follows it and removes the variable, so that nothing forked later inherits it.
-This module imports nothing of quadmpc.
+import follows it and removes the variable, so that nothing forked later inherits it,
+and makes the fork server's ``sys.excepthook`` quiet: a worker that cannot start because
+its campaign is stopping exits without a traceback on the terminal. This module imports
+nothing of quadmpc.
 """
 
 from __future__ import annotations
 
 import os
 import select
+import sys
 import threading
 import time
 
@@ -42,5 +45,14 @@ def follow(pid: int) -> None:
     threading.Thread(target=_wait_then_exit, args=(pid,), daemon=True).start()
 
 
+def _quiet_start_failure(*exc_info: object) -> None:
+    """The fork server's ``sys.excepthook``, inherited by the processes it forks, where it
+    sees only a failure to start (the process's own run reports its errors itself)."""
+
+
 if (_pid := os.environ.pop(FOLLOW, None)) is not None:
     follow(int(_pid))
+    # A worker forked while its campaign stops cannot rebuild the pool's semaphores, which
+    # the stopping campaign removes: its start fails and it exits. That is no news for the
+    # terminal (a failed start the campaign process would see as a broken pool and report).
+    sys.excepthook = _quiet_start_failure
