@@ -1,7 +1,7 @@
 """Every issue-12 figure in one command, each beside its reference measured in the same run.
 
 ``python benchmarks/run_all.py [--repeats 3] [--long 7200] [--skip-mpc] [--skip-baselines]
-[--quick]``
+[--quick] [--only steady,end_to_end,memory,campaign,mpc,baselines]``
 
 Each part runs in its own process (so its peak memory, ``VmHWM``, is its own) and prints
 one line; medians over ``--repeats`` runs:
@@ -21,8 +21,8 @@ one line; medians over ``--repeats`` runs:
 * the nonlinear MPC's per-tick time beside the central linear MPC's
   (:mod:`bench_baselines`), unless ``--skip-baselines``.
 
-``--quick`` makes every part tiny (short flights, a few runs, one repeat): a check that the
-script runs, not a measurement.
+``--only`` runs the parts named, in that order. ``--quick`` makes every part tiny (short
+flights, a few runs, one repeat): a check that the script runs, not a measurement.
 """
 
 from __future__ import annotations
@@ -165,26 +165,40 @@ def main() -> None:
     parser.add_argument("--skip-mpc", action="store_true")
     parser.add_argument("--skip-baselines", action="store_true")
     parser.add_argument("--quick", action="store_true", help="tiny sizes: a check, not figures")
+    parser.add_argument("--only", help="comma-separated parts: " + ",".join(PARTS))
     args = parser.parse_args()
     quick = args.quick
     repeats = 1 if quick else args.repeats
+    parts = [p for p in PARTS if not (args.skip_mpc and p == "mpc")]
+    parts = [p for p in parts if not (args.skip_baselines and p == "baselines")]
+    if args.only:
+        parts = args.only.split(",")
+        if unknown := set(parts) - set(PARTS):
+            parser.error(f"--only: unknown part(s) {', '.join(sorted(unknown))}")
     print(f"load average at start: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
-    steady(repeats, 1.0 if quick else None)
-    end_to_end(repeats, 1.0 if quick else None, 2.0 if quick else 3600.0)
-    memory([2.0, 4.0] if quick else [600.0, 3600.0, args.long])
-    campaign(4 if quick else 100, repeats)
-    if not args.skip_mpc:
-        extra = ["--duration", "2", "--cvxpy-states", "2"] if quick else []
-        subprocess.run(
-            [sys.executable, str(HERE / "bench_mpc.py"), "--repeats", str(repeats), *extra],
-            check=True,
-        )
-    if not args.skip_baselines:
-        extra = ["--duration", "0.5"] if quick else []
-        subprocess.run(
-            [sys.executable, str(HERE / "bench_baselines.py"), "--repeats", str(repeats), *extra],
-            check=True,
-        )
+    run = {
+        "steady": lambda: steady(repeats, 1.0 if quick else None),
+        "end_to_end": lambda: end_to_end(repeats, 1.0 if quick else None, 2.0 if quick else 3600.0),
+        "memory": lambda: memory([2.0, 4.0] if quick else [600.0, 3600.0, args.long]),
+        "campaign": lambda: campaign(4 if quick else 100, repeats),
+        "mpc": lambda: _script(
+            "bench_mpc.py", repeats, ["--duration", "2", "--cvxpy-states", "2"] if quick else []
+        ),
+        "baselines": lambda: _script(
+            "bench_baselines.py", repeats, ["--duration", "0.5"] if quick else []
+        ),
+    }
+    for part in parts:
+        run[part]()
+
+
+PARTS = ("steady", "end_to_end", "memory", "campaign", "mpc", "baselines")
+
+
+def _script(name: str, repeats: int, extra: list[str]) -> None:
+    subprocess.run(
+        [sys.executable, str(HERE / name), "--repeats", str(repeats), *extra], check=True
+    )
 
 
 if __name__ == "__main__":

@@ -284,6 +284,43 @@ def _quadmpc(*args: str, cwd: Path) -> subprocess.Popen:
     )
 
 
+def test_14_11_ctrl_c_while_the_workers_draw_keeps_the_run_and_leaves_no_process(here):
+    """Ctrl-C from a terminal reaches the whole process group: the fork server and the
+    figure workers ignore it; the command stops them, removes their half-written files and
+    exits 130, the run saved."""
+    proc = _quadmpc("run", "thesis-fig-4.13", "--out", "o", cwd=here)
+    folder = here / "o"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        if folder.is_dir() and any(folder.glob("*.png")):  # the workers are drawing
+            break
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted while drawing the figures; the run is saved in" in err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert not [p.name for p in folder.iterdir() if p.name.endswith(".tmp")]
+    assert len(list(folder.glob("*.png"))) < 5  # stopped while drawing
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:  # the fork server and its workers end with it
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    else:
+        pytest.fail("a process of the command outlived it")
+    shown = subprocess.run(
+        [sys.executable, "-m", "quadmpc", "show", "o", "--no-plot"],
+        cwd=here,
+        env=ENV,
+        capture_output=True,
+        text=True,
+    )
+    assert shown.returncode == 0, shown.stderr
+
+
 def test_14_11_sigterm_saves_the_partial_flight_and_exits_143(here):
     proc = _quadmpc("run", "thesis-fig-3.9", "--set", "duration=3600", "--out", "o", cwd=here)
     deadline = time.monotonic() + 90
@@ -354,19 +391,31 @@ def test_the_fork_server_keeps_its_workers_start_failures_off_the_terminal():
 @pytest.mark.parametrize(
     ("args", "early"),
     [
-        (["campaign", "c.yaml"], True),
-        (["campaign", "c.yaml", "--workers", "2"], True),
-        (["campaign", "c.yaml", "--executor", "serial"], False),
-        (["campaign", "c.yaml", "--executor=dask"], False),
-        (["campaign", "--help"], False),
-        (["run", "thesis-fig-3.9"], False),
-        ([], False),
+        (["campaign", "c.yaml"], "campaign"),
+        (["campaign", "c.yaml", "--workers", "2"], "campaign"),
+        (["campaign", "c.yaml", "--executor", "serial"], None),
+        (["campaign", "c.yaml", "--executor=dask"], None),
+        (["campaign", "--help"], None),
+        (["run", "thesis-fig-3.9"], "figures"),
+        (["run", "thesis-fig-3.9", "--no-plot"], None),
+        (["run", "--help"], None),
+        (["compare", "thesis-fig-3.9", "--variant", "a:duration=1"], "figures"),
+        (["show", "runs/x"], "figures"),
+        (["show", "runs/x", "--no-plot"], None),
+        (["list"], None),
+        ([], None),
     ],
 )
-def test_the_fork_server_starts_early_only_for_a_local_campaign(args, early):
-    from quadmpc.__main__ import _local_campaign
+@pytest.mark.parametrize("cores", [1, 2])
+def test_the_fork_server_starts_early_for_the_commands_that_fork(args, early, cores, monkeypatch):
+    from quadmpc import _forkserver
+    from quadmpc.__main__ import early_fork_server
 
-    assert _local_campaign(args) is early
+    monkeypatch.setattr(_forkserver, "workers", lambda: cores)
+    expected = {"campaign": _forkserver.PRELOAD, "figures": _forkserver.FIGURES, None: None}
+    if early == "figures" and cores == 1:  # figures are drawn in this process then
+        early = None
+    assert early_fork_server(args) == expected[early]
 
 
 # -- 12. show on corrupt runs --------------------------------------------------------------------

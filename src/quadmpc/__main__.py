@@ -4,32 +4,45 @@ The interruption handlers (:mod:`quadmpc._interrupt`) are installed before the c
 and its numerical libraries load, so that Ctrl-C or SIGTERM at any moment ends the command
 with status 130 or 143 and no traceback; once the command has returned they are ignored,
 so that one arriving while the interpreter tears down leaves the command's exit status.
-A local campaign's fork server (:mod:`quadmpc._forkserver`) starts first of all, so that it
-imports quadmpc at the same time as the command line.
+The fork server (:mod:`quadmpc._forkserver`) of a command that will start worker processes
+— a local campaign's simulations, the figures of ``run``, ``compare`` and ``show`` — starts
+first of all, so that it imports quadmpc at the same time as the command line.
 """
 
 from __future__ import annotations
 
 import sys
+from collections.abc import Sequence
 
 from quadmpc import _interrupt
 
+_DRAWING = ("run", "compare", "show")
 
-def _local_campaign(args: list[str]) -> bool:
-    """Whether ``args`` run a campaign on the default (local) executor."""
-    return args[:1] == ["campaign"] and not any(
-        a.startswith("--executor") or a in ("--help", "-h") for a in args
-    )
+
+def early_fork_server(args: list[str]) -> Sequence[str] | None:
+    """What the fork server of the command ``args`` preloads, if the command will start
+    worker processes from it: a campaign on the default (local) executor, or a command that
+    draws figures (without ``--no-plot``) on more than one core; else None."""
+    from quadmpc import _forkserver
+
+    if any(a in ("--help", "-h") for a in args):
+        return None
+    if args[:1] == ["campaign"] and not any(a.startswith("--executor") for a in args):
+        return _forkserver.PRELOAD
+    if args[:1] and args[0] in _DRAWING and "--no-plot" not in args and _forkserver.workers() > 1:
+        return _forkserver.FIGURES
+    return None
 
 
 def main() -> None:
     """Run the command line."""
     _interrupt.install()
     try:
-        if _local_campaign(sys.argv[1:]):
+        preload = early_fork_server(sys.argv[1:])
+        if preload is not None:
             from quadmpc import _forkserver
 
-            _forkserver.start()  # it loads quadmpc on the other core while this one does
+            _forkserver.start(preload)  # it loads quadmpc on the other core while this one does
         from quadmpc.cli import app
     except KeyboardInterrupt:
         sys.stderr.write("interrupted\n")

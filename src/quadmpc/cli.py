@@ -48,7 +48,7 @@ from rich.progress import (
 )
 from rich.table import Table
 
-from quadmpc import _interrupt
+from quadmpc import _forkserver, _interrupt
 from quadmpc.control.baselines.settings import BASELINE_KINDS
 from quadmpc.errors import ConfigError, QuadmpcError
 from quadmpc.io.campaign import (
@@ -68,10 +68,10 @@ from quadmpc.io.files import (
     TIMESERIES_CSV,
     TIMESERIES_FILE,
     StagedFolder,
+    draw_figures,
     inside,
     load_result,
     read_json,
-    save_figures,
     save_result,
     verify_manifest,
     write_failure,
@@ -380,10 +380,11 @@ def _keep(
 
 
 def _draw(figures: Callable[[], Mapping[str, Any]], folder: Path) -> None:
-    """Draw figures into a saved run's folder, then update its manifest. An interruption
+    """Draw figures into a saved run's folder, one process per figure on the cores there
+    are (:func:`~quadmpc.io.files.draw_figures`), then update its manifest. An interruption
     or a write error ends the command, the saved data kept."""
     try:
-        save_figures(figures(), folder)
+        draw_figures(figures, folder, workers=_forkserver.workers())
         write_manifest(folder)
     except KeyboardInterrupt:
         typer.echo(
@@ -681,7 +682,7 @@ def compare(
         except BaseException as exc:
             _stop(staged, exc, "the comparison", replacing=replacing, record=write_manifest)
     if not no_plot:
-        _draw(lambda: type(next(iter(results.values()))).overlay(results), folder)
+        _draw(functools.partial(type(next(iter(results.values()))).overlay, results), folder)
     records = {label: folder / path / METRICS_FILE for label, path in _variant_dirs(camp).items()}
     default = CONTROLLER_METRICS if controllers and not metric else metric
     _present(results, records, as_json=as_json, patterns=default)
@@ -933,7 +934,7 @@ def show(
             )
     if not no_plot:
         first = next(iter(results.values()))
-        _draw(lambda: first.figures() if "" in results else type(first).overlay(results), folder)
+        _draw(first.figures if "" in results else functools.partial(first.overlay, results), folder)
     _present(results, records, as_json=as_json, patterns=metric)
 
 

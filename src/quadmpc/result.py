@@ -7,15 +7,18 @@ this protocol, never by its type:
 * data: :meth:`RunResult.columns` (the time series, named), :meth:`RunResult.units`,
   :meth:`RunResult.to_pandas`, :meth:`RunResult.tables` (further tables, e.g. per-solve logs);
 * figures of merit: :attr:`RunResult.metrics`;
-* figures: :meth:`RunResult.figures`, and :meth:`RunResult.overlay` for several runs;
+* figures: :meth:`RunResult.figures`, and :meth:`RunResult.overlay` for several runs, each
+  a :class:`Figures` mapping (a figure is drawn when first looked up);
 * persistence: :meth:`RunResult.info` (plain data that, with the tables, rebuilds the result
   through :meth:`RunResult.from_saved`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+import importlib
+from collections.abc import Callable, Iterator, Mapping
 from enum import StrEnum
+from functools import partial
 from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
@@ -39,6 +42,45 @@ class Termination(StrEnum):
     task (a rotor fault made full-attitude flight impossible: yaw given up, position held)."""
     LANDED = "landed"
     """The controller gave up the reference and landed (after a rotor fault)."""
+
+
+class Figures(Mapping[str, Any]):
+    """Figures by file stem, each drawn when first looked up and kept.
+
+    Listing the stems draws nothing, so that each figure of a run can be drawn apart (in
+    its own process: :func:`quadmpc.io.files.draw_figures`).
+
+    Parameters
+    ----------
+    draws : mapping of str to callable
+        ``stem → draw()``, each returning a :class:`matplotlib.figure.Figure`.
+    """
+
+    def __init__(self, draws: Mapping[str, Callable[[], Any]]) -> None:
+        self._draws = dict(draws)
+        self._drawn: dict[str, Any] = {}
+
+    def __getitem__(self, stem: str) -> Any:
+        if stem not in self._drawn:
+            self._drawn[stem] = self._draws[stem]()
+        return self._drawn[stem]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._draws)
+
+    def __len__(self) -> int:
+        return len(self._draws)
+
+
+def _call(module: str, function: str, *args: Any) -> Any:
+    return getattr(importlib.import_module(module), function)(*args)
+
+
+def drawn_by(module: str, function: str, *args: Any) -> Callable[[], Any]:
+    """``module.function(*args)`` as a callable that imports ``module`` only when called,
+    and pickles: a figure module imports matplotlib (about a second), which listing the
+    figures of a run, or drawing them in other processes, does not need."""
+    return partial(_call, module, function, *args)
 
 
 @runtime_checkable
@@ -88,12 +130,12 @@ class RunResult(Protocol):
     def info(self) -> dict[str, Any]:
         """Plain data describing the run (parameters, loop layout) for :meth:`from_saved`."""
 
-    def figures(self) -> dict[str, Any]:
+    def figures(self) -> Figures:
         """The run's figures by file stem (:class:`matplotlib.figure.Figure`)."""
 
     @classmethod
-    def overlay(cls, results: Mapping[str, Any]) -> dict[str, Any]:
-        """Figures overlaying several runs of this kind, keyed by label."""
+    def overlay(cls, results: Mapping[str, Any]) -> Figures:
+        """Figures overlaying several runs of this kind, by file stem."""
 
     @classmethod
     def from_saved(

@@ -35,7 +35,7 @@ from quadmpc.adrc.process import SecondOrderProcess
 from quadmpc.errors import ParameterError
 from quadmpc.estimation import ESO, DiscreteESO
 from quadmpc.model.integrate import rk4_step
-from quadmpc.result import Termination
+from quadmpc.result import Figures, Termination, drawn_by
 
 Parameter = Literal["K", "D", "T"]
 
@@ -50,6 +50,8 @@ ROBUSTNESS_VALUES: dict[str, tuple[float, ...]] = {
 LADRC_COLUMNS = ("t", "r", "y", "y_hat", "u", "d", "f", "f_hat")
 _BAND = 0.02  # 2 % settling band
 _DIVERGENCE = 1e6  # a run stops once a state exceeds this times the largest step size
+
+_FIGURES = "quadmpc.adrc.figures"
 
 
 @dataclass(frozen=True, eq=False)
@@ -383,32 +385,30 @@ class LadrcResult:
             ],
         }
 
-    def figures(self) -> dict[str, Any]:
-        """Figs. 4.3/4.4 (4.6/4.7) for one run; the overlaid outputs for a family."""
-        from quadmpc.adrc import figures
-
+    def figures(self) -> Figures:
+        """Figs. 4.3/4.4 (4.6/4.7) for one run; the overlaid outputs for a family
+        (:mod:`quadmpc.adrc.figures`)."""
         if len(self.runs) == 1:
             run = self.runs[0]
-            return {
-                "outputs": figures.plot_outputs(run),
-                "disturbances": figures.plot_disturbances(run),
-            }
-        return {"robustness": figures.plot_robustness(self.runs)}
+            return Figures(
+                {
+                    "outputs": drawn_by(_FIGURES, "plot_outputs", run),
+                    "disturbances": drawn_by(_FIGURES, "plot_disturbances", run),
+                }
+            )
+        return Figures({"robustness": drawn_by(_FIGURES, "plot_robustness", self.runs)})
 
     @classmethod
-    def overlay(cls, results: Mapping[str, LadrcResult]) -> dict[str, Any]:
+    def overlay(cls, results: Mapping[str, LadrcResult]) -> Figures:
         """Every run of every result overlaid, labelled by the mapping's keys."""
-        from quadmpc.adrc import figures
-
         runs: list[LadrcRun] = []
         for label, res in results.items():
             many = len(res.runs) > 1
             runs += [
                 replace(run, name=f"{label}: {run.name}" if many else label) for run in res.runs
             ]
-        fig = figures.plot_robustness(runs)
-        fig.axes[0].set_title(f"Variants of {next(iter(results.values())).name}")
-        return {"outputs": fig}
+        title = f"Variants of {next(iter(results.values())).name}"
+        return Figures({"outputs": drawn_by(_FIGURES, "plot_robustness", runs, title)})
 
     @classmethod
     def from_saved(

@@ -48,7 +48,9 @@ def plot_disturbances(result: LadrcRun) -> Figure:
     return fig
 
 
-def plot_robustness(results: Sequence[LadrcRun]) -> Figure:
+def plot_robustness(
+    results: Sequence[LadrcRun], title: str = "Fixed LADRC, varied process parameters"
+) -> Figure:
     """Step and disturbance responses of a :func:`robustness_family`, overlaid."""
     fig = Figure(figsize=(7.0, 4.5), layout="constrained")
     ax = fig.subplots()
@@ -58,7 +60,7 @@ def plot_robustness(results: Sequence[LadrcRun]) -> Figure:
         ax.plot(res.t, res.y, lw=1.3, label=res.name)
     ax.set_xlabel("time t (s)")
     ax.set_ylabel("output y (process units)")
-    ax.set_title("Fixed LADRC, varied process parameters")
+    ax.set_title(title)
     ax.legend(loc="lower right")
     ax.grid(True, alpha=0.3)
     return fig

@@ -41,7 +41,6 @@ from dataclasses import dataclass
 import daqp
 import numba
 import numpy as np
-import scipy.optimize
 
 from quadmpc.control.settings import AllocationSettings
 from quadmpc.errors import ParameterError
@@ -114,6 +113,8 @@ class SliceRange:
         for sign in (1.0, -1.0):
             c = np.zeros(n + 1)
             c[-1] = sign
+            import scipy.optimize  # imported when used: 0.3 s, with scipy.spatial
+
             res = scipy.optimize.linprog(c, A_eq=A_eq, b_eq=e0, bounds=bounds, method="highs")
             if res.status != 0:
                 return None

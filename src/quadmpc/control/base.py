@@ -75,6 +75,11 @@ class LoopInfo:
     inputs: tuple[str, ...]
     bounds: Mapping[str, tuple[float, float]] = field(default_factory=dict)
 
+    def __post_init__(self) -> None:
+        # a plain dict: the settings' read-only views do not pickle (figures are drawn in
+        # worker processes)
+        object.__setattr__(self, "bounds", dict(self.bounds))
+
     def to_dict(self) -> dict[str, Any]:
         """Plain data."""
         return {

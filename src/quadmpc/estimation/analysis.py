@@ -31,7 +31,6 @@ from collections.abc import Callable
 
 import numpy as np
 import scipy.linalg
-import scipy.optimize
 
 from quadmpc._validate import as_array, positive
 from quadmpc.errors import ParameterError
@@ -39,6 +38,13 @@ from quadmpc.estimation._observer import DiscreteLuenberger, covariance_matrix, 
 
 # Log-spaced frequencies per decade scanned for the first −3 dB crossing.
 _SCAN_PER_DECADE = 200
+
+
+def _brentq(f: Callable[[float], float], a: float, b: float, **tolerances: float) -> float:
+    """:func:`scipy.optimize.brentq`, imported when used (0.3 s, with scipy.spatial)."""
+    from scipy.optimize import brentq
+
+    return float(brentq(f, a, b, **tolerances))
 
 
 def _stable_error_matrix(observer: DiscreteLuenberger) -> np.ndarray:
@@ -189,7 +195,7 @@ def disturbance_bandwidth(observer: DiscreteLuenberger, Ts: float, index: int = 
     def gap_at(w: float) -> float:
         return float(abs(disturbance_response(observer, Ts, np.array([w]), index)[0]) - level)
 
-    return float(scipy.optimize.brentq(gap_at, grid[k - 1], grid[k], xtol=1e-12, rtol=1e-12))
+    return float(_brentq(gap_at, grid[k - 1], grid[k], xtol=1e-12, rtol=1e-12))
 
 
 def noise_limited_bandwidth(
@@ -253,4 +259,4 @@ def noise_limited_bandwidth(
         )
     if at_high <= 0.0:
         return high
-    return math.exp(scipy.optimize.brentq(excess, math.log(low), math.log(high), xtol=1e-10))
+    return math.exp(_brentq(excess, math.log(low), math.log(high), xtol=1e-10))

@@ -52,10 +52,9 @@ import json
 import math
 import os
 import re
-import signal
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, wait
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from fnmatch import fnmatch
@@ -76,7 +75,7 @@ from pydantic import (
     field_validator,
 )
 
-from quadmpc import _forkserver, _lifeline
+from quadmpc import _forkserver
 from quadmpc.errors import ConfigError
 from quadmpc.io.files import (
     StagedFolder,
@@ -606,40 +605,21 @@ def _bounded(
         yield from finished()
 
 
-def _worker_start(campaign: int) -> None:
-    """Worker initializer: Ctrl-C and SIGTERM are the campaign process' to handle (it stops
-    the pool), and the worker ends when that process does, even killed by SIGKILL."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _lifeline.follow(campaign)
-
-
 @contextmanager
 def _local(workers: int) -> Iterator[Execute]:
-    context = _forkserver.start()  # running already if the command line started it
-    pool = ProcessPoolExecutor(
-        workers, mp_context=context, initializer=_worker_start, initargs=(os.getpid(),)
-    )
+    # the fork server runs already if the command line started it; interrupted or failed,
+    # the pool stops its workers at once
+    with _forkserver.worker_pool(workers) as submit:
 
-    def submit(args: Task) -> Future[dict[str, Any]]:
-        with _forkserver.one_thread_children():  # a worker starts on a submission
-            return pool.submit(execute_run, *args)
+        def execute(tasks: Iterable[tuple[str, Task]]) -> Iterator[tuple[str, dict[str, Any]]]:
+            return _bounded(
+                tasks,
+                lambda args: submit(execute_run, *args),
+                lambda fs: wait(fs, return_when=FIRST_COMPLETED).done,
+                2 * workers,
+            )
 
-    def execute(tasks: Iterable[tuple[str, Task]]) -> Iterator[tuple[str, dict[str, Any]]]:
-        return _bounded(
-            tasks, submit, lambda fs: wait(fs, return_when=FIRST_COMPLETED).done, 2 * workers
-        )
-
-    try:
         yield execute
-    except BaseException:
-        # Interrupted or failed: do not wait for running simulations whose results would
-        # be thrown away; stop the workers now.
-        for proc in list(getattr(pool, "_processes", {}).values()):
-            proc.terminate()
-        pool.shutdown(wait=False, cancel_futures=True)
-        raise
-    else:
-        pool.shutdown(wait=True)
 
 
 _ADDRESS = re.compile(

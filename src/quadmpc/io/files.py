@@ -35,7 +35,8 @@ import os
 import re
 import secrets
 import shutil
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
+from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from enum import Enum
 from pathlib import Path
@@ -46,6 +47,7 @@ import pandas as pd
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from quadmpc import _forkserver
 from quadmpc.adrc import LadrcResult
 from quadmpc.errors import ConfigError
 from quadmpc.io.readers import MalformedError, load_json, read_text
@@ -271,6 +273,44 @@ def save_figures(figures: Mapping[str, Any], out_dir: Path) -> list[Path]:
             if engine is not None:
                 fig.set_layout_engine(engine)
     return written
+
+
+def _save_some(
+    figures: Callable[[], Mapping[str, Any]], stems: list[str], out_dir: Path
+) -> list[Path]:
+    """Draw and save some of the figures (in a worker process of :func:`draw_figures`)."""
+    drawn = figures()
+    return save_figures({stem: drawn[stem] for stem in stems}, out_dir)
+
+
+def draw_figures(
+    figures: Callable[[], Mapping[str, Any]], out_dir: Path, *, workers: int = 1
+) -> list[Path]:
+    """Draw the figures ``figures()`` gives and save them (:func:`save_figures`).
+
+    With ``workers > 1`` the figures are dealt out to ``workers`` processes
+    (:func:`quadmpc._forkserver.worker_pool`) like cards: ``figures`` must then pickle (it
+    is sent once to each worker), and the mapping it returns draw a figure only when it is
+    looked up (:class:`~quadmpc.result.Figures`). The paths come in the figures' order.
+    An interruption or a failure stops the workers and removes what they left
+    half-written; a worker that dies raises :class:`ChildProcessError`.
+    """
+    drawn = figures()
+    stems = list(drawn)
+    n = min(workers, len(stems))
+    if n <= 1:
+        return save_figures(drawn, out_dir)
+    try:
+        with _forkserver.worker_pool(n, _forkserver.FIGURES) as submit:
+            futures = [submit(_save_some, figures, stems[i::n], out_dir) for i in range(n)]
+            written = [path for future in futures for path in future.result()]
+            return sorted(written, key=lambda path: stems.index(path.stem))  # stable
+    except BrokenProcessPool:
+        remove_leftovers(out_dir)
+        raise ChildProcessError("a process drawing the figures ended unexpectedly") from None
+    except BaseException:
+        remove_leftovers(out_dir)
+        raise
 
 
 def remove_leftovers(folder: Path) -> None:

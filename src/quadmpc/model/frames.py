@@ -35,15 +35,17 @@ Decisions documented here and tested:
 from __future__ import annotations
 
 import warnings
-from typing import Literal, NamedTuple
+from typing import TYPE_CHECKING, Literal, NamedTuple
 
 import numba
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from quadmpc._validate import as_array
 from quadmpc.errors import ParameterError, ShapeError
 from quadmpc.model.names import NX
+
+if TYPE_CHECKING:
+    from scipy.spatial.transform import Rotation
 
 QUAT_NORM_TOL = 1e-6
 """Largest ``|‖q‖ − 1|`` accepted (and renormalised) without ``normalize=True``."""
@@ -85,6 +87,8 @@ def _euler(rot: Rotation, lead: tuple[int, ...]) -> np.ndarray:
 
 def _from_euler(euler: object, name: str = "euler") -> tuple[Rotation, tuple[int, ...]]:
     eta = _trailing(euler, name, 3)
+    from scipy.spatial.transform import Rotation  # imported when used: 0.3 s
+
     return Rotation.from_euler("ZYX", eta.reshape(-1, 3)[:, ::-1]), eta.shape[:-1]
 
 
@@ -99,6 +103,8 @@ def _from_matrix(R: object, name: str = "R") -> tuple[Rotation, tuple[int, ...]]
         )
     if np.any(np.linalg.det(flat) < 0):
         raise ParameterError(f"{name}: determinant −1 (a reflection, not a rotation)")
+    from scipy.spatial.transform import Rotation
+
     return Rotation.from_matrix(flat), m.shape[:-2]
 
 
@@ -117,6 +123,8 @@ def _from_quat(
             "pass normalize=True to accept it normalised"
         )
     xyzw = np.roll(flat, -1, axis=1) if scalar_first else flat
+    from scipy.spatial.transform import Rotation
+
     return Rotation.from_quat(xyzw), arr.shape[:-1]
 
 

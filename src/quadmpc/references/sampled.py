@@ -15,7 +15,6 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-from scipy.interpolate import CubicHermiteSpline, CubicSpline
 
 from quadmpc._validate import as_array, positive
 from quadmpc.errors import ParameterError, ShapeError
@@ -151,6 +150,9 @@ class SampledReference(Reference):
         velocity: object | None = None,
         yaw: object | None = None,
     ) -> None:
+        # imported when used: with scipy.optimize, 0.3 s
+        from scipy.interpolate import CubicHermiteSpline, CubicSpline
+
         tt = as_array(t, "t", (None,))
         if tt.size < 2 or np.any(np.diff(tt) <= 0):
             raise ParameterError("t: need at least 2 strictly increasing sample times")

@@ -13,7 +13,8 @@ or a mapping ``label → SimResult`` (an overlay; the reference is drawn from th
 
 Each draws at most :data:`MAX_POINTS` samples per line.
 
-:func:`quadrotor_figures` draws them all (what ``SimResult.figures`` returns).
+:meth:`SimResult.figures <quadmpc.simulation.SimResult.figures>` gives them all, each drawn
+when first looked up.
 """
 
 from __future__ import annotations
@@ -230,17 +231,3 @@ def plot_trajectory(runs: Runs) -> Figure:
     ax.legend(loc="upper left", fontsize="small")
     _title(fig, "3-D trajectory", runs)
     return fig
-
-
-_QUAD_FIGURES = {
-    "positions": plot_positions,
-    "angles": plot_angles,
-    "inputs": plot_inputs,
-    "disturbances": plot_disturbances,
-    "trajectory": plot_trajectory,
-}
-
-
-def quadrotor_figures(runs: Runs) -> dict[str, Figure]:
-    """Every figure of one run, or of several overlaid, by file stem."""
-    return {stem: draw(runs) for stem, draw in _QUAD_FIGURES.items()}

@@ -13,7 +13,7 @@ import numpy as np
 
 from quadmpc.control import LoopInfo
 from quadmpc.model import DISTURBANCE_NAMES, INPUT_NAMES, ROTOR_NAMES, STATE_NAMES, QuadParams
-from quadmpc.result import Termination
+from quadmpc.result import Figures, Termination, drawn_by
 
 _STATE_UNITS = ("m",) * 3 + ("m/s",) * 3 + ("rad",) * 3 + ("rad/s",) * 3
 _INPUT_UNITS = ("N", "N·m", "N·m", "N·m")
@@ -21,6 +21,11 @@ _DIST_UNITS = ("m/s²",) * 3 + ("rad/s²",) * 3
 _SERIES = ("t", "x", "U", "w", "saturated", "d_true", "d_est", "ref_pos", "ref_yaw")
 _LOOP_SCALARS = ("t", "status", "fallback", "solve_time", "iterations", "slack")
 _Group = tuple[tuple[str, ...], np.ndarray, str, tuple[str, ...]]
+_FIGURES = "quadmpc.simulation.figures"
+
+#: The file stems of a flight's figures; ``plot_<stem>`` of
+#: :mod:`quadmpc.simulation.figures` draws each.
+FIGURE_STEMS = ("positions", "angles", "inputs", "disturbances", "trajectory")
 
 
 def _groups(arrays: Mapping[str, Any]) -> tuple[_Group, ...]:
@@ -241,18 +246,16 @@ class SimResult:
         out.__dict__["metrics"] = self.metrics
         return out
 
-    def figures(self) -> dict[str, Any]:
-        """Thesis-style figures by file stem (:mod:`quadmpc.simulation.figures`)."""
-        from quadmpc.simulation.figures import quadrotor_figures
-
-        return quadrotor_figures(self)
+    def figures(self) -> Figures:
+        """Thesis-style figures by file stem: ``<stem>`` is drawn by ``plot_<stem>`` of
+        :mod:`quadmpc.simulation.figures` (:data:`FIGURE_STEMS`)."""
+        return Figures({stem: drawn_by(_FIGURES, f"plot_{stem}", self) for stem in FIGURE_STEMS})
 
     @classmethod
-    def overlay(cls, results: Mapping[str, SimResult]) -> dict[str, Any]:
+    def overlay(cls, results: Mapping[str, SimResult]) -> Figures:
         """The same figures with every run overlaid, labelled by the mapping's keys."""
-        from quadmpc.simulation.figures import quadrotor_figures
-
-        return quadrotor_figures(results)
+        runs = dict(results)
+        return Figures({stem: drawn_by(_FIGURES, f"plot_{stem}", runs) for stem in FIGURE_STEMS})
 
     @classmethod
     def from_saved(
