@@ -253,8 +253,8 @@ def write_failure(
 def save_figures(figures: Mapping[str, Any], out_dir: Path) -> list[Path]:
     """Save each :class:`matplotlib.figure.Figure` as ``<stem>.png`` and ``<stem>.pdf``.
 
-    The figure's layout (its layout engine's work, and a draw of its own before each save)
-    is computed once and kept for every format.
+    The figure's layout (its layout engine's work, which a save would redo for each
+    format) is computed once and kept for every format.
     """
     Path(out_dir).mkdir(parents=True, exist_ok=True)
     written = []
@@ -262,7 +262,7 @@ def save_figures(figures: Mapping[str, Any], out_dir: Path) -> list[Path]:
         engine = fig.get_layout_engine()
         try:
             if engine is not None:
-                fig.draw_without_rendering()  # lays the axes out
+                engine.execute(fig)  # lays the axes out
                 fig.set_layout_engine(None)  # they keep those positions
             for fmt in FIGURE_FORMATS:
                 final = inside(Path(out_dir), f"{stem}.{fmt}")
