@@ -116,3 +116,28 @@ def test_a_flight_that_raises_still_closes_its_file(monkeypatch, tmp_path):
         simulate_scenario(_scenario(), series_file=tmp_path / "s.parquet")
     frame = pd.read_parquet(tmp_path / "s.parquet")
     assert 0 < len(frame) < 301 and frame["t"].iloc[0] == 0.0
+
+
+@pytest.mark.parametrize("max_rows", [1000, 97, 3001, 10**6])
+def test_a_saved_flight_read_every_kth_row_for_drawing(tmp_path, monkeypatch, max_rows):
+    monkeypatch.setattr("quadmpc.io.files.READ_BATCH", 500)  # the stride crosses batches
+    sc = _scenario(duration=3.0, log={"rate": "plant"})
+    save_result(simulate_scenario(sc), tmp_path)
+    whole = load_result(tmp_path)
+    drawn = load_result(tmp_path, max_rows=max_rows)
+    assert len(whole.t) == 3001
+    every = -(-3001 // max_rows)
+    assert len(drawn.t) <= max_rows
+    for name in ("t", "x", "U", "w", "saturated", "d_true", "d_est", "ref_pos", "ref_yaw"):
+        np.testing.assert_array_equal(getattr(drawn, name), getattr(whole, name)[::every])
+    assert drawn.metrics == whole.metrics
+    if every == 1:
+        pd.testing.assert_frame_equal(drawn.to_pandas(), whole.to_pandas())
+
+
+def test_an_ladrc_experiment_is_read_whole_whatever_max_rows(tmp_path):
+    result = simulate_scenario(load_scenario("thesis-fig-4.3"))
+    save_result(result, tmp_path)
+    pd.testing.assert_frame_equal(
+        load_result(tmp_path, max_rows=10).to_pandas(), load_result(tmp_path).to_pandas()
+    )

@@ -90,6 +90,7 @@ from quadmpc.io.scenario import (
     short_repr,
 )
 from quadmpc.result import RunResult
+from quadmpc.simulation.result import FIGURE_POINTS
 
 RUNS_DIR = Path("runs")
 COMPARE_FILE = "compare.json"
@@ -384,7 +385,7 @@ def _draw(figures: Callable[[], Mapping[str, Any]], folder: Path) -> None:
     are (:func:`~quadmpc.io.files.draw_figures`), then update its manifest. An interruption
     or a write error ends the command, the saved data kept."""
     try:
-        draw_figures(figures, folder, workers=_forkserver.workers())
+        draw_figures(figures(), folder, workers=_forkserver.workers())
         write_manifest(folder)
     except KeyboardInterrupt:
         typer.echo(
@@ -922,10 +923,10 @@ def show(
         if (folder / COMPARE_FILE).is_file():
             verify_manifest(folder)
             paths = {label: folder / path for label, path in _compared(folder).items()}
-            results = {label: load_result(path) for label, path in paths.items()}
+            results = {label: _load_drawn(path) for label, path in paths.items()}
             records = {label: path / METRICS_FILE for label, path in paths.items()}
         else:
-            results = {"": load_result(folder)}
+            results = {"": _load_drawn(folder)}
             records = {"": folder / METRICS_FILE}
     for path in {folder, *(record.parent for record in records.values())}:
         if not (path / MANIFEST_FILE).is_file():  # a folder of an older version
@@ -936,6 +937,11 @@ def show(
         first = next(iter(results.values()))
         _draw(first.figures if "" in results else functools.partial(first.overlay, results), folder)
     _present(results, records, as_json=as_json, patterns=metric)
+
+
+def _load_drawn(folder: Path) -> RunResult:
+    """A saved run with the rows its figures draw (a long flight's memory stays flat)."""
+    return load_result(folder, max_rows=FIGURE_POINTS)
 
 
 class _Compared(BaseModel):

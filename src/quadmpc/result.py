@@ -48,7 +48,8 @@ class Figures(Mapping[str, Any]):
     """Figures by file stem, each drawn when first looked up and kept.
 
     Listing the stems draws nothing, so that each figure of a run can be drawn apart (in
-    its own process: :func:`quadmpc.io.files.draw_figures`).
+    another process: :func:`quadmpc.io.files.draw_figures`); a figure set pickles as its
+    recipes (the figures drawn so far stay behind).
 
     Parameters
     ----------
@@ -70,6 +71,9 @@ class Figures(Mapping[str, Any]):
 
     def __len__(self) -> int:
         return len(self._draws)
+
+    def __reduce__(self) -> tuple[type[Figures], tuple[dict[str, Callable[[], Any]]]]:
+        return (Figures, (self._draws,))
 
 
 def _call(module: str, function: str, *args: Any) -> Any:

@@ -35,7 +35,7 @@ import os
 import re
 import secrets
 import shutil
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from enum import Enum
@@ -57,7 +57,7 @@ from quadmpc.io.scenario import (
     read_data_file,
     scenario_from_dict,
 )
-from quadmpc.result import RunResult, Termination
+from quadmpc.result import Figures, RunResult, Termination
 from quadmpc.simulation import SimResult
 from quadmpc.simulation.series import SeriesWriter, parquet_options
 
@@ -275,31 +275,25 @@ def save_figures(figures: Mapping[str, Any], out_dir: Path) -> list[Path]:
     return written
 
 
-def _save_some(
-    figures: Callable[[], Mapping[str, Any]], stems: list[str], out_dir: Path
-) -> list[Path]:
+def _save_some(figures: Figures, stems: list[str], out_dir: Path) -> list[Path]:
     """Draw and save some of the figures (in a worker process of :func:`draw_figures`)."""
-    drawn = figures()
-    return save_figures({stem: drawn[stem] for stem in stems}, out_dir)
+    return save_figures({stem: figures[stem] for stem in stems}, out_dir)
 
 
-def draw_figures(
-    figures: Callable[[], Mapping[str, Any]], out_dir: Path, *, workers: int = 1
-) -> list[Path]:
-    """Draw the figures ``figures()`` gives and save them (:func:`save_figures`).
+def draw_figures(figures: Mapping[str, Any], out_dir: Path, *, workers: int = 1) -> list[Path]:
+    """Draw the figures and save them (:func:`save_figures`).
 
-    With ``workers > 1`` the figures are dealt out to ``workers`` processes
-    (:func:`quadmpc._forkserver.worker_pool`) like cards: ``figures`` must then pickle (it
-    is sent once to each worker), and the mapping it returns draw a figure only when it is
-    looked up (:class:`~quadmpc.result.Figures`). The paths come in the figures' order.
-    An interruption or a failure stops the workers and removes what they left
-    half-written; a worker that dies raises :class:`ChildProcessError`.
+    With ``workers > 1`` and a :class:`~quadmpc.result.Figures` set (which draws a figure
+    only when it is looked up, and pickles as its recipes), the figures are dealt out to
+    ``workers`` processes (:func:`quadmpc._forkserver.worker_pool`) like cards; the set is
+    sent once to each. The paths come in the figures' order. An interruption or a failure
+    stops the workers and removes what they left half-written; a worker that dies raises
+    :class:`ChildProcessError`.
     """
-    drawn = figures()
-    stems = list(drawn)
-    n = min(workers, len(stems))
+    stems = list(figures)
+    n = min(workers, len(stems)) if isinstance(figures, Figures) else 1
     if n <= 1:
-        return save_figures(drawn, out_dir)
+        return save_figures(figures, out_dir)
     try:
         with _forkserver.worker_pool(n, _forkserver.FIGURES) as submit:
             futures = [submit(_save_some, figures, stems[i::n], out_dir) for i in range(n)]
@@ -511,17 +505,37 @@ class _Status(BaseModel):
     timing: dict[str, float] = Field(default_factory=dict)
 
 
-def _read_table(path: Path) -> pd.DataFrame:
+#: Rows read at a time when a table is read every k-th row.
+READ_BATCH = 65_536
+
+
+def _read_table(path: Path, max_rows: int | None = None) -> pd.DataFrame:
+    """A saved table; with ``max_rows``, every k-th row (k the smallest stride leaving at
+    most ``max_rows``), read a batch at a time so that the whole table is never in memory."""
     if not path.is_file():
         raise ConfigError(f"{path}: missing (the run stopped before saving its time series)")
-    return pd.read_parquet(path, engine="pyarrow")
+    if max_rows is None:
+        return pd.read_parquet(path, engine="pyarrow")
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    with pq.ParquetFile(path) as file:
+        every = max(1, -(-file.metadata.num_rows // max_rows))
+        kept, start = [], 0
+        for batch in file.iter_batches(batch_size=READ_BATCH):
+            kept.append(batch.take(np.arange((-start) % every, batch.num_rows, every)))
+            start += batch.num_rows
+        return pa.Table.from_batches(kept, schema=file.schema_arrow).to_pandas()
 
 
-def load_result(folder: Path) -> RunResult:
+def load_result(folder: Path, *, max_rows: int | None = None) -> RunResult:
     """Rebuild a saved run from its folder, without simulating.
 
     The files are first checked against the folder's manifest (:func:`verify_manifest`).
-    The returned result carries the saved metrics, termination and message.
+    The returned result carries the saved metrics, termination and message. With
+    ``max_rows``, a flight's time series is every k-th saved row, at most ``max_rows`` of
+    them (all its figures draw: :data:`~quadmpc.simulation.result.FIGURE_POINTS`), read
+    without holding the whole file in memory; the metrics stay those of the whole run.
 
     Raises
     ------
@@ -536,7 +550,7 @@ def load_result(folder: Path) -> RunResult:
         raise ConfigError(f"{folder}: not a saved run (no {METRICS_FILE})")
     verify_manifest(folder)
     try:
-        return _load_result(folder)
+        return _load_result(folder, max_rows)
     except ConfigError:
         raise
     except Exception as exc:  # whatever rebuilding a result from foreign files raises
@@ -545,7 +559,7 @@ def load_result(folder: Path) -> RunResult:
         ) from None
 
 
-def _load_result(folder: Path) -> RunResult:
+def _load_result(folder: Path, max_rows: int | None) -> RunResult:
     """:func:`load_result` once the folder is known to hold a metrics file."""
     data = restore_floats(read_json(folder / METRICS_FILE))
     if data.get("termination") == "error":
@@ -563,7 +577,8 @@ def _load_result(folder: Path) -> RunResult:
         for path in sorted(folder.glob("*.parquet"))
         if path.name != TIMESERIES_FILE
     }
-    series = _read_table(folder / TIMESERIES_FILE)
+    # a flight's rows stride evenly (an LADRC experiment's runs are read whole)
+    series = _read_table(folder / TIMESERIES_FILE, max_rows if kind == SimResult.kind else None)
     if series.empty:
         raise ConfigError(f"{folder / TIMESERIES_FILE}: holds no samples")
     return RESULT_KINDS[kind].from_saved(status["info"], series, tables, status)

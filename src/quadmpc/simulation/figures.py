@@ -11,7 +11,7 @@ or a mapping ``label → SimResult`` (an overlay; the reference is drawn from th
 * :func:`plot_disturbances` — true vs estimated disturbance accelerations (Figs. 3.15, 4.12);
 * :func:`plot_trajectory` — the 3-D path and its reference (Figs. 3.12, 3.16, 4.13).
 
-Each draws at most :data:`MAX_POINTS` samples per line.
+Each draws at most :data:`~quadmpc.simulation.result.FIGURE_POINTS` samples per line.
 
 :meth:`SimResult.figures <quadmpc.simulation.SimResult.figures>` gives them all, each drawn
 when first looked up.
@@ -27,6 +27,7 @@ from matplotlib.figure import Figure
 
 from quadmpc.control import input_limits
 from quadmpc.model import DISTURBANCE_NAMES, INPUT_NAMES, ROTOR_NAMES, Quadrotor
+from quadmpc.simulation.result import FIGURE_POINTS
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -55,16 +56,11 @@ _DISTURBANCE_LABELS = {
 }
 
 
-#: Most samples drawn per line: a longer log is drawn every k-th sample (a figure is at most
-#: a few thousand pixels wide); the metrics use the whole run.
-MAX_POINTS = 20_000
-
-
 def _as_runs(runs: Runs) -> dict[str, SimResult]:
     """A single result becomes ``{"": result}`` (no legend label); a mapping is kept; each
-    run thinned to :data:`MAX_POINTS` samples per line."""
+    run thinned to :data:`~quadmpc.simulation.result.FIGURE_POINTS` samples per line."""
     runs = dict(runs) if isinstance(runs, Mapping) else {"": runs}
-    return {label: res.thinned(MAX_POINTS) for label, res in runs.items()}
+    return {label: res.thinned(FIGURE_POINTS) for label, res in runs.items()}
 
 
 def _label(label: str, what: str) -> str:

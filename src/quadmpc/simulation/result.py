@@ -27,6 +27,10 @@ _FIGURES = "quadmpc.simulation.figures"
 #: :mod:`quadmpc.simulation.figures` draws each.
 FIGURE_STEMS = ("positions", "angles", "inputs", "disturbances", "trajectory")
 
+#: Most samples drawn per line: a longer log is drawn every k-th sample (a figure is at most
+#: a few thousand pixels wide); the metrics use the whole run.
+FIGURE_POINTS = 20_000
+
 
 def _groups(arrays: Mapping[str, Any]) -> tuple[_Group, ...]:
     """Column names, array, column prefix and units of each logged signal in ``arrays``
@@ -248,13 +252,15 @@ class SimResult:
 
     def figures(self) -> Figures:
         """Thesis-style figures by file stem: ``<stem>`` is drawn by ``plot_<stem>`` of
-        :mod:`quadmpc.simulation.figures` (:data:`FIGURE_STEMS`)."""
-        return Figures({stem: drawn_by(_FIGURES, f"plot_{stem}", self) for stem in FIGURE_STEMS})
+        :mod:`quadmpc.simulation.figures` (:data:`FIGURE_STEMS`), from the run
+        :meth:`thinned` to :data:`FIGURE_POINTS` rows."""
+        run = self.thinned(FIGURE_POINTS)
+        return Figures({stem: drawn_by(_FIGURES, f"plot_{stem}", run) for stem in FIGURE_STEMS})
 
     @classmethod
     def overlay(cls, results: Mapping[str, SimResult]) -> Figures:
         """The same figures with every run overlaid, labelled by the mapping's keys."""
-        runs = dict(results)
+        runs = {label: res.thinned(FIGURE_POINTS) for label, res in results.items()}
         return Figures({stem: drawn_by(_FIGURES, f"plot_{stem}", runs) for stem in FIGURE_STEMS})
 
     @classmethod
