@@ -94,3 +94,37 @@ def test_bad_input():
         )
     with pytest.raises(ParameterError, match=r"^observers\[0\]: "):
         ObserverBank([eso_bank([ChannelModel(1.0, 10.0)], 0.01)])
+
+
+def _two_step_reference(A, B, C, L, form, x0, ys, us):
+    """The textbook update (4.24, 4.26–4.27): prior, innovation, correction, in two steps."""
+    x, innovation, out = x0.copy(), None, []
+    for y, u in zip(ys, us, strict=True):
+        if innovation is None:
+            prior = x
+        else:
+            prior = A @ x + B @ u + (L @ innovation if form == "prediction" else 0.0)
+        innovation = y - C @ prior
+        x = prior + L @ innovation if form == "current" else prior
+        out.append(x)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("form", ["current", "prediction"])
+@pytest.mark.parametrize("seed", range(4))
+def test_the_one_product_update_equals_the_two_step_equations(form, seed):
+    from quadmpc.estimation import DiscreteLuenberger
+
+    rng = np.random.default_rng(seed)
+    n, m, p = rng.integers(2, 7), rng.integers(1, 4), rng.integers(1, 3)
+    A = np.eye(n) + 0.05 * rng.standard_normal((n, n))
+    B, C = rng.standard_normal((n, m)), rng.standard_normal((p, n))
+    L = 0.1 * rng.standard_normal((n, p))
+    x0 = rng.standard_normal(n)
+    ys, us = rng.standard_normal((60, p)), rng.standard_normal((60, m))
+    obs = DiscreteLuenberger(A, B, C, L, form, x0)
+    got = np.array([obs.update(y, u) for y, u in zip(ys, us, strict=True)])
+    want = _two_step_reference(A, B, C, L, form, x0, ys, us)
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+    obs.reset()  # starts over: the first update again makes no propagation
+    np.testing.assert_allclose(obs.update(ys[0], us[0]), want[0], rtol=1e-13, atol=1e-13)

@@ -51,23 +51,6 @@ _BODY_INPUT = {"z": 0, "phi": 1, "theta": 2, "psi": 3}
 _RATES = ("vx", "vy", "vz", "p", "q", "r")
 
 
-def channel_input(channel: str, x: np.ndarray, U: np.ndarray) -> float:
-    """The input of a channel's model as applied to the plant.
-
-    Body inputs for z, φ, θ, ψ; for x and y the tilt that drives them at the current
-    heading (ẍ ≈ g·(θ cψ + φ sψ), ÿ ≈ −g·(φ cψ − θ sψ)), the inverse of
-    :func:`quadmpc.control.architectures.yaw_rotate`.
-    """
-    if channel not in ("x", "y"):
-        return float(U[_BODY_INPUT[channel]])
-    psi = float(x[8])
-    if not math.isfinite(psi):
-        return math.nan
-    if channel == "x":
-        return float(x[7] * math.cos(psi) + x[6] * math.sin(psi))
-    return float(x[6] * math.cos(psi) - x[7] * math.sin(psi))
-
-
 class NoEstimator:
     """No disturbance estimation: the loops see their model's affine term only."""
 
@@ -145,7 +128,7 @@ class ChannelEstimator:
         self._states = np.array(states)  # plant-state index of each state estimate
         self._state_index = self._bank.state_index
         self._f_index = self._bank.disturbance_index
-        self._acc = [DISTURBANCE_NAMES.index(_CHANNELS[c][2]) for c in self.channels]
+        self._acc = np.array([DISTURBANCE_NAMES.index(_CHANNELS[c][2]) for c in self.channels])
         self._known = np.array(known)
         # channels driven by a body input: their index in the bank and in [F, τx, τy, τz]
         driven = [k for k, c in enumerate(self.channels) if c in _BODY_INPUT]
@@ -153,9 +136,29 @@ class ChannelEstimator:
         self._driven_u = np.array([_BODY_INPUT[self.channels[k]] for k in driven], dtype=int)
         self._driven_b = np.array(gains)[self._driven] if driven else np.zeros(0)
         self._use_state = cfg.use_state
+        # each channel's input (see channel_inputs): its body input, or a tilt (x, y)
+        self._u_index = np.array([_BODY_INPUT.get(c, 0) for c in self.channels])
+        self._tilts = [(k, c == "x") for k, c in enumerate(self.channels) if c in ("x", "y")]
         self.accel = np.full(6, np.nan)
         self._accel0 = np.zeros(6)
         self.skipped = 0
+
+    def channel_inputs(self, x: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """The input of each channel's model as applied to the plant: the body input for
+        z, φ, θ, ψ; for x and y the tilt that drives them at the current heading
+        (ẍ ≈ g·(θ cψ + φ sψ), ÿ ≈ −g·(φ cψ − θ sψ)), the inverse of
+        :func:`quadmpc.control.architectures.yaw_rotate`; NaN for x and y at a non-finite
+        heading."""
+        u = U[self._u_index]
+        if self._tilts:
+            psi = float(x[8])
+            if not math.isfinite(psi):
+                c = s = math.nan
+            else:
+                c, s = math.cos(psi), math.sin(psi)
+            for k, along_x in self._tilts:
+                u[k] = x[7] * c + x[6] * s if along_x else x[6] * c - x[7] * s
+        return u
 
     @staticmethod
     def _kalman(k: KalmanSettings, channel: str, b: float, drag: float, quad: Quadrotor) -> Any:
@@ -190,13 +193,14 @@ class ChannelEstimator:
         if not self.schedule.due(t):
             return
         y = x[self._meas]
-        inputs = [channel_input(c, x, U) for c in self.channels]
-        if not math.isfinite(np.add.reduce(y) + sum(inputs)):
+        u = self.channel_inputs(x, U)
+        # (sums of a few Python floats: faster than a numpy reduction of so short arrays)
+        if not math.isfinite(sum(y.tolist()) + sum(u.tolist())):
             self.skipped += 1
             return
-        est = self._bank.update_unchecked(y, np.array(inputs))
-        self.accel[self._acc] = est[self._f_index] - self._known
-        self._accel0[self._acc] = self.accel[self._acc]
+        f = self._bank.update_unchecked(y, u)[self._f_index] - self._known
+        self.accel[self._acc] = f
+        self._accel0[self._acc] = f
 
     def shift_input(self, dU: np.ndarray) -> None:
         """The input the observers are told the rotors deliver changes by ``dU`` (4,)

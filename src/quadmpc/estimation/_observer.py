@@ -216,6 +216,10 @@ class DiscreteLuenberger:
     ) -> None:
         self._A, self._B, self._C, self._L = A, B, C, L
         self._form = form
+        # One product per update: x̂⁺ = (I − L·C)·(A·x̂ + B·u) + L·y (current form) or
+        # x̂⁺ = A·x̂ + B·u + L·(last innovation) (prediction form), on [x̂; u; y or innovation].
+        K = np.eye(A.shape[0]) - L @ C if form == "current" else np.eye(A.shape[0])
+        self._fused = np.hstack([K @ A, K @ B, L])
         self._x0 = np.zeros(A.shape[0]) if x0 is None else vector(x0, "x0", A.shape[0])
         self.reset()
 
@@ -253,7 +257,7 @@ class DiscreteLuenberger:
     def reset(self, x0: object | None = None) -> None:
         """Restart from ``x0`` (default: the initial estimate given at construction)."""
         self._x = self._x0.copy() if x0 is None else vector(x0, "x0", self._A.shape[0])
-        self._innovation: np.ndarray | None = None
+        self._innovation: np.ndarray | None = None  # None until the first update
 
     def update(self, y: object, u_prev: object) -> np.ndarray:
         """Process the measurement ``y(k)`` and the previous input ``u(k−1)``.
@@ -275,18 +279,15 @@ class DiscreteLuenberger:
     def update_unchecked(self, y: np.ndarray, u_prev: np.ndarray) -> np.ndarray:
         """:meth:`update` without validation, for a hot loop that passes finite float
         arrays of the right lengths (``y`` (p,), ``u_prev`` (m,))."""
-        if self._innovation is not None:
-            prior = self._A @ self._x + self._B @ u_prev
-            if self._form == "prediction":
-                prior = prior + self._L @ self._innovation
+        if self._innovation is None:  # the first update: the prior is the estimate
+            self._innovation = y - self._C @ self._x
+            if self._form == "current":
+                self._x = self._x + self._L @ self._innovation
+        elif self._form == "current":
+            self._x = self._fused @ np.concatenate((self._x, u_prev, y))
         else:
-            prior = self._x
-        innovation = y - self._C @ prior
-        if self._form == "current":
-            self._x = prior + self._L @ innovation
-        else:
-            self._x = prior
-        self._innovation = innovation
+            self._x = self._fused @ np.concatenate((self._x, u_prev, self._innovation))
+            self._innovation = y - self._C @ self._x
         return self._x.copy()
 
 
