@@ -324,7 +324,8 @@ class RotorAllocation:
             return w, np.abs(self.M @ w - U) > 1e-9 * self._half
         exact = self.M_inv @ U
         tol = _FEAS_TOL * (self.hi - self.lo)  # round-off of inputs on the polytope's face
-        if ((exact >= self.lo - tol) & (exact <= self.hi + tol)).all():
+        low, high = self.lo - tol, self.hi + tol
+        if all(low <= e <= high for e in exact.tolist()):  # NaN: not deliverable
             return np.minimum(np.maximum(exact, self.lo), self.hi), np.zeros(4, dtype=bool)
         if mixer == "clip":
             w = np.clip(exact, self.lo, self.hi)

@@ -493,8 +493,8 @@ class MPCLoop:
         if self._lagged:
             assert delivered is not None  # a lagged loop is given the delivered inputs
             n = self._n
-            np.take(x, self.state_index, out=self._start[:n])
-            np.take(delivered, self._lag_index, out=self._start[n:])
+            self._start[:n] = x[self.state_index]
+            self._start[n:] = delivered[self._lag_index]
             self._d_lagged[:n] = d  # its lag states are not disturbed
             u0 = self.mpc.step(self._start, ref, self._d_lagged)
         else:
