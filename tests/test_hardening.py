@@ -411,7 +411,7 @@ def test_the_fork_server_starts_early_for_the_commands_that_fork(args, early, co
     from quadmpc import _forkserver
     from quadmpc.__main__ import early_fork_server
 
-    monkeypatch.setattr(_forkserver, "workers", lambda: cores)
+    monkeypatch.setattr(_forkserver, "worker_count", lambda: cores)
     expected = {"campaign": _forkserver.PRELOAD, "figures": _forkserver.FIGURES, None: None}
     if early == "figures" and cores == 1:  # figures are drawn in this process then
         early = None

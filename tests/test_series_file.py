@@ -141,3 +141,11 @@ def test_an_ladrc_experiment_is_read_whole_whatever_max_rows(tmp_path):
     pd.testing.assert_frame_equal(
         load_result(tmp_path, max_rows=10).to_pandas(), load_result(tmp_path).to_pandas()
     )
+
+
+@pytest.mark.parametrize("bad", [0, -3, 2.5, True, "10"])
+def test_max_rows_must_be_a_positive_integer(tmp_path, bad):
+    from quadmpc.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="max_rows: expected a positive integer"):
+        load_result(tmp_path, max_rows=bad)

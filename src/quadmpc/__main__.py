@@ -29,7 +29,8 @@ def early_fork_server(args: list[str]) -> Sequence[str] | None:
         return None
     if args[:1] == ["campaign"] and not any(a.startswith("--executor") for a in args):
         return _forkserver.PRELOAD
-    if args[:1] and args[0] in _DRAWING and "--no-plot" not in args and _forkserver.workers() > 1:
+    drawing = args[:1] and args[0] in _DRAWING and "--no-plot" not in args
+    if drawing and _forkserver.worker_count() > 1:
         return _forkserver.FIGURES
     return None
 

@@ -1,5 +1,5 @@
 """The fork server that worker processes start from: a local campaign's simulations and
-the figures that ``quadmpc run``, ``compare`` and ``show`` draw (one process per figure).
+the figures that ``quadmpc run``, ``compare`` and ``show`` draw (one worker per core).
 
 A fork server starts once, imports quadmpc (about 2.5 s), and forks each worker from
 itself: workers start fast, from a clean single-threaded process, whatever threads the
@@ -87,7 +87,7 @@ def starting_children() -> Iterator[None]:
             os.environ["PYTHONWARNINGS"] = saved
 
 
-def workers() -> int:
+def worker_count() -> int:
     """How many worker processes are worth starting: one per core this process may run
     on, or 1 where there is no fork server (a spawned worker would import quadmpc itself,
     for seconds)."""

@@ -385,7 +385,7 @@ def _draw(figures: Callable[[], Mapping[str, Any]], folder: Path) -> None:
     are (:func:`~quadmpc.io.files.draw_figures`), then update its manifest. An interruption
     or a write error ends the command, the saved data kept."""
     try:
-        draw_figures(figures(), folder, workers=_forkserver.workers())
+        draw_figures(figures(), folder, workers=_forkserver.worker_count())
         write_manifest(folder)
     except KeyboardInterrupt:
         typer.echo(

@@ -49,7 +49,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from quadmpc import _forkserver
 from quadmpc.adrc import LadrcResult
-from quadmpc.errors import ConfigError
+from quadmpc.errors import ConfigError, ParameterError
 from quadmpc.io.readers import MalformedError, load_json, read_text
 from quadmpc.io.scenario import (
     Scenario,
@@ -542,7 +542,13 @@ def load_result(folder: Path, *, max_rows: int | None = None) -> RunResult:
     ConfigError
         If the folder is not a saved run (missing, damaged or malformed files; the message
         names them).
+    ParameterError
+        If ``max_rows`` is not a positive integer.
     """
+    if max_rows is not None and (
+        isinstance(max_rows, bool) or not isinstance(max_rows, int) or max_rows < 1
+    ):
+        raise ParameterError(f"max_rows: expected a positive integer, got {max_rows!r}")
     folder = Path(folder)
     if not folder.is_dir():
         raise ConfigError(f"{folder}: no such folder")
