@@ -38,6 +38,7 @@ class PreviewCache:
         self._ref: ReferenceLike | None = None
         self._first = 0  # grid index of the first cached sample
         self._sample: ReferenceSample | None = None
+        self._held: tuple[np.ndarray, ...] | None = None  # each sample repeated N times
 
     def _cached(
         self, reference: ReferenceLike, first: int, last: int
@@ -54,6 +55,7 @@ class PreviewCache:
             self._ref, self._first = reference, first
             index = np.arange(first, last + 1 + self.chunk)
             s = self._sample = reference.sample(self.t0 + index * self.Ts)
+            self._held = None
         return s, first - self._first
 
     def window(self, reference: ReferenceLike, k: int) -> ReferenceSample:
@@ -65,7 +67,10 @@ class PreviewCache:
         )
 
     def held(self, reference: ReferenceLike, k: int) -> ReferenceSample:
-        """The reference at grid index ``k`` repeated ``N`` times (no preview)."""
+        """The reference at grid index ``k`` repeated ``N`` times (no preview): views into
+        the cache's samples repeated once per refill."""
         s, i = self._cached(reference, k, k)
-        fields = (s.t, s.pos, s.vel, s.acc, s.yaw, s.yaw_rate)
-        return ReferenceSample(*(np.repeat(a[i : i + 1], self.N, axis=0) for a in fields))
+        if self._held is None:
+            fields = (s.t, s.pos, s.vel, s.acc, s.yaw, s.yaw_rate)
+            self._held = tuple(np.repeat(a[:, None], self.N, axis=1) for a in fields)
+        return ReferenceSample(*(a[i] for a in self._held))
