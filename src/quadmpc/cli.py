@@ -381,8 +381,8 @@ def _keep(
 
 
 def _draw(figures: Callable[[], Mapping[str, Any]], folder: Path) -> None:
-    """Draw figures into a saved run's folder, one process per figure on the cores there
-    are (:func:`~quadmpc.io.files.draw_figures`), then update its manifest. An interruption
+    """Draw figures into a saved run's folder, dealt out to one worker process per core
+    (:func:`~quadmpc.io.files.draw_figures`), then update its manifest. An interruption
     or a write error ends the command, the saved data kept."""
     try:
         draw_figures(figures(), folder, workers=_forkserver.worker_count())
