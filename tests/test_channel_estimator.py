@@ -36,6 +36,37 @@ def test_channel_inputs_are_the_body_inputs_and_the_tilts_at_the_heading(estimat
     np.testing.assert_allclose(estimator.channel_inputs(x, U)[:2], [tx, ty], atol=1e-14)
 
 
+def test_loop_disturbances_are_each_loops_cd_plus_ed_times_the_estimates():
+    """The stacked loop disturbances equal each loop's ``cd + Ed·â`` after a reset, every
+    update and a bumpless input shift; a loop the bank was not built with gets the same."""
+    ctrl = load_scenario("crazyflie-circle").make_controller()
+    est, rng = ctrl.estimator, np.random.default_rng(3)
+
+    def check():
+        accel0 = np.nan_to_num(est.accel)
+        for loop in ctrl.loops.values():
+            got = est.loop_disturbance(loop, np.zeros(12), np.zeros(4))
+            want = loop.model.cd + loop.model.Ed @ accel0
+            np.testing.assert_allclose(got, want, rtol=1e-14, atol=1e-15)
+        return got
+
+    est.reset(0.0, np.zeros(12), np.zeros(4))
+    check()
+    for k in range(4):
+        est.update(k * est.schedule.period, rng.standard_normal(12) * 0.1, rng.random(4))
+        assert np.isfinite(est.accel[est._acc]).all()
+        check()
+    est.shift_input(np.array([0.1, 0.0, 0.02, 0.0]))
+    check()
+    other = load_scenario("crazyflie-circle").make_controller().loops["z"]  # not its own
+    np.testing.assert_allclose(
+        est.loop_disturbance(other, np.zeros(12), np.zeros(4)),
+        other.model.cd + other.model.Ed @ np.nan_to_num(est.accel),
+        rtol=1e-14,
+        atol=1e-15,
+    )
+
+
 def test_a_non_finite_heading_or_measurement_skips_the_tick(estimator):
     x = np.zeros(12)
     estimator.reset(0.0, x, np.zeros(4))

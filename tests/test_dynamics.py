@@ -389,6 +389,27 @@ def test_motor_kernel_stops_at_nonfinite(tau):
     assert np.isfinite(x[:3]).all() and np.isnan(x[3:]).all() and np.isnan(w[3:]).all()
 
 
+@pytest.mark.parametrize("tau", [0.0, 0.05])
+def test_motor_kernel_writes_the_body_input_delivered_at_each_step_start(tau):
+    """U_out[k] = M·(eff ⊙ w at the start of step k): the start rotor state, then each
+    step's end state; rows of steps not made are not written."""
+    quad = Quadrotor(QuadParams.preset("thesis").replace(motor_time_constant=tau))
+    x0, w0 = quad.hover()
+    w_cmd, eff = np.array([0.9, 0.5, 1.2, -0.1]), np.array([0.7, 1.0, 1.0, 0.9])
+    d = np.zeros((50, 6))
+    d[40, 0] = np.inf  # step 40 fails
+    x_out, w_out, U_out = np.empty((50, 12)), np.empty((50, 4)), np.full((50, 4), np.nan)
+    done = quad.advance_motors(x0, w0, w_cmd, eff, d, 1e-3, x_out, w_out, U_out)
+    assert done == 40
+    start = np.vstack([w0 if tau else np.clip(w_cmd, 0, 1), w_out[: done - 1]])
+    np.testing.assert_allclose(U_out[:done], (start * eff) @ quad.M.T, rtol=1e-14, atol=1e-15)
+    assert np.isnan(U_out[done:]).all()
+    # without U_out the same states
+    x2, w2 = np.empty((50, 12)), np.empty((50, 4))
+    assert quad.advance_motors(x0, w0, w_cmd, eff, d, 1e-3, x2, w2) == done
+    np.testing.assert_array_equal(x2[:done], x_out[:done])
+
+
 FAST = np.array([0, 0, 0, 1e308, 0, 0, 0, 0, 0, 0, 0, 0.0])  # one step overflows x
 
 

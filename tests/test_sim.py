@@ -293,6 +293,39 @@ def test_a_held_reference_is_the_reference_at_the_tick_time_from_the_cache():
     np.testing.assert_array_equal(off_grid.pos, reference.sample(np.full(loop.horizon, 0.05)).pos)
 
 
+def test_a_plan_is_held_at_the_times_asked_from_its_last_tick():
+    # plan_at: row floor((t − last tick)/Ts + 1e-9) of the plan, clamped to its rows
+    ctrl = quadmpc.load_scenario("thesis-fig-4.13").make_controller()
+    ctrl.reset(np.zeros(12), 0.0)
+    reference = quadmpc.load_scenario("thesis-fig-4.13").make_reference()
+    for j in range(701):  # 7 s at the base period: the x loop ticks at 0.3 s
+        ctrl.update(j * ctrl.base_period, np.zeros(12), reference)
+    loop = ctrl.loops["x"]
+    Ts, start, plan = loop.settings.Ts, loop.schedule.last_tick, loop.mpc.plan
+    times = start + Ts * np.array([-1.0, -1e-12, 0.0, 0.5, 1.0 - 1e-12, 1.0, 7.3, 29.0, 40.0])
+    times = np.concatenate([times, start + np.random.default_rng(0).uniform(-1, 35, 200) * Ts])
+    k = np.clip(np.floor((times - start) / Ts + 1e-9).astype(int), 0, plan.shape[0] - 1)
+    got = loop.plan_at(times)
+    np.testing.assert_array_equal(got, plan[k])
+    assert got.shape == (times.size, plan.shape[1]) and got.flags.c_contiguous
+
+
+def test_held_rotor_commands_are_clipped_to_the_limits_and_never_non_finite():
+    from quadmpc.errors import NonFiniteError
+
+    ctrl = quadmpc.load_scenario("thesis-fig-3.6").make_controller()  # cascade: holds w
+    p = ctrl.quad.params
+    ctrl._hold(np.array([p.w_max + 1.0, 0.5 * p.w_max, p.w_min - 1.0, p.w_max]), 1.0)
+    cmd = ctrl.command
+    np.testing.assert_array_equal(cmd.w, [p.w_max, 0.5 * p.w_max, p.w_min, p.w_max])
+    np.testing.assert_array_equal(cmd.saturated, [True, False, True, False])
+    np.testing.assert_allclose(cmd.U, ctrl.allocation.M @ cmd.w, rtol=1e-15)
+    for bad in (np.nan, np.inf):
+        with pytest.raises(NonFiniteError, match="rotor commands"):
+            ctrl._hold(np.array([0.5, bad, 0.5, 0.5]), 2.0)
+    assert ctrl.command is cmd  # nothing issued
+
+
 def test_a_schedule_is_on_its_tick_to_the_rounding_it_ticks_with():
     from quadmpc.control.loops import Schedule
 

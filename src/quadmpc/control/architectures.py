@@ -35,7 +35,7 @@ from quadmpc.control.estimators import make_estimator
 from quadmpc.control.faults import FaultManager
 from quadmpc.control.loops import MPCLoop
 from quadmpc.control.settings import ControllerSettings
-from quadmpc.errors import ParameterError
+from quadmpc.errors import NonFiniteError, ParameterError
 from quadmpc.model import INPUT_NAMES, QuadParams, Quadrotor
 from quadmpc.references import ReferenceLike, ReferenceSample
 
@@ -88,8 +88,12 @@ class QuadController(ABC):
         self._hold(self._w0, 0.0)
 
     def _hold(self, w: np.ndarray, t: float) -> None:
-        w_sat, sat = self.quad.saturate(w)
-        self._issue(Command(t, self.allocation.M @ w_sat, w_sat, sat))
+        """Issue the rotor commands ``w`` (4,) clipped to the rotor limits."""
+        if not math.isfinite(sum(w.tolist())):  # a few Python floats: no numpy reduction
+            raise NonFiniteError(f"rotor commands: contains NaN or infinity: {w}")
+        p = self.quad.params
+        w_sat = np.minimum(np.maximum(w, p.w_min), p.w_max)
+        self._issue(Command(t, self.allocation.M @ w_sat, w_sat, w_sat != w))
 
     def _issue(self, command: Command) -> None:
         self.command = command

@@ -24,6 +24,7 @@ and counts in ``skipped`` the updates it skipped because a measurement was not f
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -94,10 +95,18 @@ class ChannelEstimator:
 
     The observers run as one block-diagonal bank at their own rate, fed the input the
     rotors deliver (:class:`~quadmpc.control.actuators.RotorModel`), so a tick costs one
-    small update whatever the channel count.
+    small update whatever the channel count. The disturbances of the ``loops`` it is built
+    with are formed together, once per new estimate (one product for all of them).
     """
 
-    def __init__(self, quad: Quadrotor, cfg: EstimatorSettings, *, strict: bool = True) -> None:
+    def __init__(
+        self,
+        quad: Quadrotor,
+        cfg: EstimatorSettings,
+        *,
+        strict: bool = True,
+        loops: Mapping[str, MPCLoop] | None = None,
+    ) -> None:
         self.channels = cfg.channels
         own = cfg.eso if cfg.kind == "eso" else cfg.kalman
         Ts, form = own.Ts, own.form
@@ -142,6 +151,17 @@ class ChannelEstimator:
         self.accel = np.full(6, np.nan)
         self._accel0 = np.zeros(6)
         self.skipped = 0
+        # cd + Ed·â of every loop, stacked: rows of each loop, and the stale mark (None)
+        loops = loops or {}
+        models = [loop.model for loop in loops.values()]
+        ends = np.cumsum([0] + [m.cd.size for m in models])
+        self._loop_rows = {
+            name: (loop, slice(a, b))
+            for (name, loop), a, b in zip(loops.items(), ends[:-1], ends[1:], strict=True)
+        }
+        self._loop_cd = np.concatenate([m.cd for m in models] or [np.zeros(0)])
+        self._loop_Ed = np.vstack([m.Ed for m in models] or [np.zeros((0, 6))])
+        self._loop_d: np.ndarray | None = None
 
     def channel_inputs(self, x: np.ndarray, U: np.ndarray) -> np.ndarray:
         """The input of each channel's model as applied to the plant: the body input for
@@ -186,6 +206,7 @@ class ChannelEstimator:
         self.accel = np.full(6, np.nan)
         self.accel[self._acc] = 0.0
         self._accel0 = np.zeros(6)  # the estimates with zeros where not estimated
+        self._loop_d = None
         self.skipped = 0
 
     def update(self, t: float, x: np.ndarray, U: np.ndarray) -> None:
@@ -201,6 +222,7 @@ class ChannelEstimator:
         f = self._bank.update_unchecked(y, u)[self._f_index] - self._known
         self.accel[self._acc] = f
         self._accel0[self._acc] = f
+        self._loop_d = None
 
     def shift_input(self, dU: np.ndarray) -> None:
         """The input the observers are told the rotors deliver changes by ``dU`` (4,)
@@ -214,6 +236,7 @@ class ChannelEstimator:
         self._bank.reset(x_hat)
         self.accel[self._acc] = x_hat[self._f_index] - self._known
         self._accel0[self._acc] = self.accel[self._acc]
+        self._loop_d = None
 
     def state(self, x: np.ndarray) -> np.ndarray:
         """``x`` with the estimated channels' states replaced by their estimates
@@ -225,8 +248,14 @@ class ChannelEstimator:
         return out
 
     def loop_disturbance(self, loop: MPCLoop, x: np.ndarray, u_prev: np.ndarray) -> np.ndarray:
-        """``cd + Ed·â`` with the latest acceleration estimates (zero where not estimated)."""
-        return loop.model.cd + loop.model.Ed @ self._accel0
+        """``cd + Ed·â`` with the latest acceleration estimates (zero where not estimated);
+        for a loop the estimator was built with, a view valid until the next estimate."""
+        known = self._loop_rows.get(loop.name)
+        if known is None or known[0] is not loop:
+            return loop.model.cd + loop.model.Ed @ self._accel0
+        if self._loop_d is None:
+            self._loop_d = self._loop_cd + self._loop_Ed @ self._accel0
+        return self._loop_d[known[1]]
 
 
 class _LoopObserver:
@@ -317,7 +346,7 @@ def make_estimator(
 ) -> NoEstimator | ChannelEstimator | LuenbergerEstimator:
     """The estimator ``cfg`` describes, wired to the controller's ``loops``."""
     if cfg.kind in ("eso", "kalman"):
-        return ChannelEstimator(quad, cfg, strict=strict)
+        return ChannelEstimator(quad, cfg, strict=strict, loops=loops)
     if cfg.kind == "luenberger":
         return LuenbergerEstimator(cfg, loops)
     return NoEstimator()

@@ -17,6 +17,7 @@ from enum import StrEnum
 from types import MappingProxyType
 from typing import Protocol
 
+import numba
 import numpy as np
 import scipy.linalg
 
@@ -275,7 +276,7 @@ class LoopLog:
         self._ref[i] = ref
         self._u[i] = u0
         assert mpc.status is not None  # a solve's outcome
-        self._status[i] = mpc.status.value
+        self._status[i] = mpc.status  # a StrEnum: its value once the log is read
         self._fallback[i] = mpc.fallback or ""
         self._solve_time[i] = solve_time
         self._iterations[i] = mpc.iterations
@@ -360,7 +361,7 @@ class MPCLoop:
     model : Subsystem
         The discretized subsystem (3.17–3.24).
     mpc : LinearMPC
-    state_index : list of int
+    state_index : numpy.ndarray of int
         Where the loop's states sit in the 12-state plant vector.
     schedule : Schedule
     log : LoopLog
@@ -380,7 +381,7 @@ class MPCLoop:
         self.name = name
         self.settings = settings
         self.model: Subsystem = make_subsystem(quad, LOOP_SUBSYSTEM[name], settings.Ts)
-        self.state_index = self.model.state_index(STATE_NAMES)
+        self.state_index = np.array(self.model.state_index(STATE_NAMES), dtype=np.intp)
         states, inputs = self.model.states, self.model.inputs
         self.outputs = LOOP_OUTPUTS[name]
         C = np.zeros((len(self.outputs), len(states)))
@@ -489,7 +490,8 @@ class MPCLoop:
         ``t + Ts`` (the first predicted output).
         """
         c0 = time.perf_counter()
-        ref = np.ascontiguousarray(ref, dtype=float)
+        if ref.dtype != np.float64 or not ref.flags.c_contiguous:
+            ref = np.ascontiguousarray(ref, dtype=float)
         if self._lagged:
             assert delivered is not None  # a lagged loop is given the delivered inputs
             n = self._n
@@ -534,5 +536,16 @@ class MPCLoop:
         plan = self.mpc.plan
         if self.u0 is None or plan is None:
             raise RuntimeError(f"loop {self.name}: no plan yet")
-        k = np.floor((times - self.schedule.last_tick) / self.settings.Ts + 1e-9).astype(int)
-        return plan[np.minimum(np.maximum(k, 0), plan.shape[0] - 1)]
+        return _held_rows(plan, times, self.schedule.last_tick, self.settings.Ts)
+
+
+@numba.njit(cache=True)
+def _held_rows(plan: np.ndarray, times: np.ndarray, start: float, Ts: float) -> np.ndarray:
+    """Row ``k = floor((t − start)/Ts + 1e-9)`` of ``plan`` (clamped to its rows) at each
+    time ``t`` of ``times``: the plan, applied from ``start`` with period ``Ts``, held."""
+    out = np.empty((times.shape[0], plan.shape[1]))
+    last = plan.shape[0] - 1
+    for i in range(times.shape[0]):
+        k = min(max(math.floor((times[i] - start) / Ts + 1e-9), 0), last)
+        out[i] = plan[k]
+    return out

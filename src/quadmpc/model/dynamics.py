@@ -53,6 +53,7 @@ from quadmpc.model.params import QuadParams
 # above (its reaction torque on the body points along +z): τz = km(w1−w2+w3−w4),
 # docs/conventions.md.
 _YAW_SIGN = np.array([1.0, -1.0, 1.0, -1.0])
+_NO_INPUTS = np.empty((0, 4))  # advance_motors without U_out: no body inputs written
 
 
 def rotor_positions(layout: str, arm_length: float) -> np.ndarray:
@@ -188,7 +189,7 @@ def _body_input_into(M, eff, w, out):  # pragma: no cover - compiled
 
 @numba.njit(cache=True)
 def _advance_motors(
-    x0, w0, w_cmd, eff, d_steps, pv, M, mv, dt, states_out, rotors_out
+    x0, w0, w_cmd, eff, d_steps, pv, M, mv, dt, states_out, rotors_out, inputs_out
 ):  # pragma: no cover - compiled
     """Advance len(d_steps) steps of the rigid body and the four motors, command held.
 
@@ -198,10 +199,12 @@ def _advance_motors(
     ``s(t) = s_c + (s₀ − s_c)·e^(−t/τ)`` and the RK4 stages of the rigid body see the body
     input of that trajectory at their times (start, middle, end of the step). State after
     step k in ``states_out[k]``, delivered ``w = s²`` in ``rotors_out[k]`` (exactly the
-    clipped command once ``s`` has reached it). Returns the number of steps completed: it
-    stops early at the first non-finite state.
+    clipped command once ``s`` has reached it), and, if ``inputs_out`` has rows, the body
+    input delivered at the start of step k (``M·(eff ⊙ w)``) in ``inputs_out[k]``. Returns
+    the number of steps completed: it stops early at the first non-finite state.
     """
     tau, lo, hi = mv[0], mv[1], mv[2]
+    log_inputs = inputs_out.shape[0] > 0
     wc = np.empty(4)
     for i in range(4):
         wc[i] = min(max(w_cmd[i], lo), hi)
@@ -212,6 +215,8 @@ def _advance_motors(
         for k in range(done):
             for i in range(4):
                 rotors_out[k, i] = wc[i]
+                if log_inputs:
+                    inputs_out[k, i] = U0[i]
         return done
     x = x0.copy()
     nxt = np.empty(12)
@@ -244,6 +249,8 @@ def _advance_motors(
             return k
         for i in range(4):
             rotors_out[k, i] = w1[i]
+            if log_inputs:
+                inputs_out[k, i] = U0[i]
             U0[i] = U1[i]
     return d_steps.shape[0]
 
@@ -510,6 +517,7 @@ class Quadrotor:
         dt: float,
         x_out: np.ndarray,
         w_out: np.ndarray,
+        U_out: np.ndarray | None = None,
     ) -> int:
         """Advance ``len(d_steps)`` plant steps with motor dynamics, command held (hot path).
 
@@ -552,6 +560,9 @@ class Quadrotor:
         x_out : numpy.ndarray, shape (≥ n, 12)
         w_out : numpy.ndarray, shape (≥ n, 4)
             Written with the state and the rotor state after step k in row k.
+        U_out : numpy.ndarray, shape (≥ n, 4), optional
+            Written with the body input the rotors delivered during step k (from their
+            state at its start, ``M·(efficiency ⊙ w)``) in row k.
 
         Returns
         -------
@@ -560,8 +571,9 @@ class Quadrotor:
             there on are not written).
         """
         return _advance_motors(
-            x, w, w_cmd, efficiency, d_steps, self._pv, self.M, self._mv, dt, x_out, w_out
-        )
+            x, w, w_cmd, efficiency, d_steps, self._pv, self.M, self._mv, dt, x_out, w_out,
+            _NO_INPUTS if U_out is None else U_out,
+        )  # fmt: skip
 
     def command_delay(self, dt: float, initial: object) -> CommandDelay:
         """The FIFO of this vehicle's ``motor_delay`` at plant step ``dt`` (s).

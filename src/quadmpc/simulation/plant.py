@@ -40,7 +40,6 @@ class Plant:
         for i, f in enumerate(self.faults):
             if not isinstance(f, MotorFault):
                 raise ParameterError(f"faults[{i}]: expected MotorFault, got {type(f).__name__}")
-        self._ideal = self.params.motor_time_constant == 0 and self.params.motor_delay == 0
         self._delay: CommandDelay | None = None
 
     def __repr__(self) -> str:
@@ -83,27 +82,14 @@ class Plant:
         the number of finite steps made.
         """
         eff = self.rotor_efficiency(t) if self.faults else _HEALTHY
-        if self._ideal:
-            w_now = np.minimum(np.maximum(w_cmd, self.params.w_min), self.params.w_max)
-            U = self.quad.M @ (w_now * eff) if self.faults else self.quad.M @ w_now
-            U_out[:] = U
-            w_out[: d_steps.shape[0]] = w_now
-            return self.quad.advance(x, U, d_steps, dt, x_out)
-        segments = (
-            [(w_cmd, d_steps.shape[0])]
-            if self._delay is None
-            else self._delay.schedule(w_cmd, d_steps.shape[0])
-        )
+        if self._delay is None:
+            return self.quad.advance_motors(x, w, w_cmd, eff, d_steps, dt, x_out, w_out, U_out)
         k, x0, w0 = 0, x, w
-        for w_seg, count in segments:
+        for w_seg, count in self._delay.schedule(w_cmd, d_steps.shape[0]):
             part = slice(k, k + count)
             done = self.quad.advance_motors(
-                x0, w0, w_seg, eff, d_steps[part], dt, x_out[part], w_out[part]
+                x0, w0, w_seg, eff, d_steps[part], dt, x_out[part], w_out[part], U_out[part]
             )
-            # What the rotors delivered during each step: their state at its start.
-            if done:
-                U_out[k] = self.quad.M @ (w0 * eff)
-                U_out[k + 1 : k + done] = (w_out[k : k + done - 1] * eff) @ self.quad.M.T
             if done < count:
                 return k + done
             k += count
