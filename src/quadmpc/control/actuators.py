@@ -37,7 +37,7 @@ class RotorModel:
     def reset(self, w: np.ndarray, t: float) -> None:
         """The rotors deliver ``w`` at time ``t`` and are commanded to keep it."""
         self._w = np.clip(np.asarray(w, dtype=float), self._lo, self._hi)
-        self._cmd = self._w.copy()
+        self._root = self._root_cmd = np.sqrt(self._w)  # normalized speeds √w, √w_cmd
         self._t = t
         self.U = self._M @ self._w
 
@@ -61,14 +61,15 @@ class RotorModel:
         if self.tau == 0:
             return
         decay = math.exp(-dt / self.tau)
-        root = np.sqrt(self._cmd) + (np.sqrt(self._w) - np.sqrt(self._cmd)) * decay
+        self._root = root = self._root_cmd + (self._root - self._root_cmd) * decay
         self._w = root * root
         self.U = self._M @ self._w
 
     def command(self, w: np.ndarray, t: float) -> None:
         """A new command at time ``t`` (already within the limits)."""
         self.advance(t)
-        self._cmd = w
         if self.tau == 0:
             self._w = w
             self.U = self._M @ w
+        else:
+            self._root_cmd = np.sqrt(w)

@@ -224,11 +224,10 @@ class SISOController(QuadController):
         samples: dict[tuple[float, int], ReferenceSample] = {}
 
         def solve(loop: MPCLoop) -> None:
-            times = self._times(t, loop)
             key = (loop.settings.Ts, loop.horizon)
             if loop.name in ("theta", "phi"):
                 if key not in tilts:
-                    tilts[key] = self._tilt_preview(times, x[8])
+                    tilts[key] = self._tilt_preview(self._times(t, loop), x[8])
                 r = tilts[key][0 if loop.name == "theta" else 1][:, None]
             else:
                 if key not in samples:

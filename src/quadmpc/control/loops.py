@@ -449,14 +449,20 @@ class MPCLoop:
         )
         # Where each input's applied value comes from: ("U"|"w", index), or None for a
         # virtual input (a state commanded to an inner loop: its own last command).
-        self._applied = [
-            ("U", INPUT_NAMES.index(u))
-            if u in INPUT_NAMES
-            else ("w", ROTOR_NAMES.index(u))
-            if u in ROTOR_NAMES
-            else None
-            for u in inputs
-        ]
+        # Where each input's applied value comes from in [U; w; own last command]: a body
+        # input, a rotor command, or for a virtual input (a state commanded to an inner
+        # loop) its own last command.
+        self._applied = np.array(
+            [
+                INPUT_NAMES.index(u)
+                if u in INPUT_NAMES
+                else len(INPUT_NAMES) + ROTOR_NAMES.index(u)
+                if u in ROTOR_NAMES
+                else len(INPUT_NAMES) + len(ROTOR_NAMES) + j
+                for j, u in enumerate(inputs)
+            ],
+            dtype=np.intp,
+        )
         self._u_box = (u_lo, u_hi)  # the loop's own input bounds (physical and settings)
         self.schedule = Schedule(settings.Ts, f"loop {name!r}", strict=strict_timing)
         self.preview_offsets = settings.Ts * np.arange(1, N + 1)
@@ -524,12 +530,7 @@ class MPCLoop:
         """The input the loop's model saw over its last period: applied rotor/body inputs,
         or the loop's own last command for virtual inputs (tilts, climb rate)."""
         last = self.u0 if self.u0 is not None else self.model.u_trim
-        return np.array(
-            [
-                last[j] if a is None else (U if a[0] == "U" else w)[a[1]]
-                for j, a in enumerate(self._applied)
-            ]
-        )
+        return np.concatenate((U, w, last))[self._applied]
 
     def plan_at(self, times: np.ndarray) -> np.ndarray:
         """The latest plan's inputs held (ZOH) at the given times, shape (len(times), m)."""

@@ -225,13 +225,12 @@ class _Channel:
         self._chunk = self._draw()
 
     def _draw(self) -> np.ndarray:
-        return (
-            self._rng.standard_normal((_CHUNK, 3)) * self._std
-            if self._noisy
-            else np.zeros((_CHUNK, 3))
-        )
+        """The next chunk of samples' errors: noise plus bias."""
+        if not self._noisy:
+            return np.broadcast_to(self._bias, (_CHUNK, 3))
+        return self._rng.standard_normal((_CHUNK, 3)) * self._std + self._bias
 
-    def _noise(self, j: int) -> np.ndarray:
+    def _error(self, j: int) -> np.ndarray:
         while j >= self._chunk_start + _CHUNK:  # sequential reads: draw the next chunk
             self._chunk_start += _CHUNK
             self._chunk = self._draw()
@@ -240,4 +239,4 @@ class _Channel:
     def value(self, k: int, x_log: np.ndarray, offset: int) -> np.ndarray:
         j = k // self.period
         source = max(0, j * self.period - self.delay)
-        return x_log[source - offset, self.cols] + self._noise(j) + self._bias
+        return x_log[source - offset, self.cols] + self._error(j)
