@@ -82,3 +82,36 @@ def test_a_non_finite_heading_or_measurement_skips_the_tick(estimator):
     for k in (2, 3):  # finite again: runs (the first update only starts the observers)
         estimator.update(k * estimator.schedule.period, x, np.ones(4))
     assert estimator.skipped == 2 and not np.array_equal(estimator.accel, before)
+
+
+@pytest.mark.parametrize(
+    ("name", "overrides"),
+    [
+        ("thesis-fig-4.13", {}),  # four position ESOs, current form
+        ("crazyflie-circle", {}),  # six channels, x and y driven by tilts
+        ("crazyflie-circle", {"controller.estimator.eso.form": "prediction"}),
+        ("noisy-circle", {}),  # Kalman filters
+    ],
+)
+def test_a_compiled_bank_tick_is_the_banks_checked_update(name, overrides):
+    """ChannelEstimator.update (one compiled call once primed) gives the accelerations of
+    the bank's public, checked update fed the measurements and the channels' inputs."""
+    est = load_scenario(name, overrides).make_controller().estimator
+    ref = load_scenario(name, overrides).make_controller().estimator
+    bank, rng = ref._bank, np.random.default_rng(7)
+    x0 = rng.standard_normal(12) * 0.1
+    est.reset(0.0, x0, np.zeros(4))
+    ref.reset(0.0, x0, np.zeros(4))
+    for k in range(6):
+        x, U = rng.standard_normal(12) * 0.1, rng.random(4)
+        est.update(k * est.schedule.period, x, U)
+        y, u = x[ref._meas], ref.channel_inputs(x, U)
+        f = bank.update(y, u)[bank.disturbance_index] - ref._known
+        np.testing.assert_allclose(est.accel[est._acc], f, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(est._bank.estimate, bank.estimate, rtol=1e-12, atol=1e-12)
+        assert est.skipped == 0
+    x[6] = np.nan  # a non-finite measurement: the compiled tick skips, nothing changes
+    before = est._bank.estimate
+    est.update(6 * est.schedule.period, x, U)
+    assert est.skipped == 1
+    np.testing.assert_array_equal(est._bank.estimate, before)

@@ -27,6 +27,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
+import numba
 import numpy as np
 
 from quadmpc.control.loops import MPCLoop, Schedule
@@ -37,6 +38,7 @@ from quadmpc.estimation import (
     DisturbanceObserver,
     ObserverBank,
 )
+from quadmpc.estimation._observer import fused_update
 from quadmpc.model import DISTURBANCE_NAMES, STATE_NAMES, Quadrotor, subsystem
 
 # channel → (measured state, its rate, disturbance acceleration it estimates, states it disturbs)
@@ -133,12 +135,14 @@ class ChannelEstimator:
             meas += [STATE_NAMES.index(s) for s in fed]
             states += [STATE_NAMES.index(s) for s in estimated]
         self._bank = ObserverBank(members)
-        self._meas = np.array(meas)
+        self._meas = np.array(meas, dtype=np.intp)
         self._states = np.array(states)  # plant-state index of each state estimate
         self._state_index = self._bank.state_index
         self._f_index = self._bank.disturbance_index
-        self._acc = np.array([DISTURBANCE_NAMES.index(_CHANNELS[c][2]) for c in self.channels])
-        self._known = np.array(known)
+        self._acc = np.array(
+            [DISTURBANCE_NAMES.index(_CHANNELS[c][2]) for c in self.channels], dtype=np.intp
+        )
+        self._known = np.array(known, dtype=float)
         # channels driven by a body input: their index in the bank and in [F, τx, τy, τz]
         driven = [k for k, c in enumerate(self.channels) if c in _BODY_INPUT]
         self._driven = np.array(driven, dtype=int)
@@ -146,8 +150,12 @@ class ChannelEstimator:
         self._driven_b = np.array(gains)[self._driven] if driven else np.zeros(0)
         self._use_state = cfg.use_state
         # each channel's input (see channel_inputs): its body input, or a tilt (x, y)
-        self._u_index = np.array([_BODY_INPUT.get(c, 0) for c in self.channels])
-        self._tilts = [(k, c == "x") for k, c in enumerate(self.channels) if c in ("x", "y")]
+        self._u_index = np.array([_BODY_INPUT.get(c, 0) for c in self.channels], dtype=np.intp)
+        # (channel, 1 for x / 0 for y) of each channel driven by a tilt
+        self._tilts = np.array(
+            [(k, c == "x") for k, c in enumerate(self.channels) if c in ("x", "y")],
+            dtype=np.intp,
+        ).reshape(-1, 2)
         self.accel = np.full(6, np.nan)
         self._accel0 = np.zeros(6)
         self.skipped = 0
@@ -169,15 +177,8 @@ class ChannelEstimator:
         (ẍ ≈ g·(θ cψ + φ sψ), ÿ ≈ −g·(φ cψ − θ sψ)), the inverse of
         :func:`quadmpc.control.architectures.yaw_rotate`; NaN for x and y at a non-finite
         heading."""
-        u = U[self._u_index]
-        if self._tilts:
-            psi = float(x[8])
-            if not math.isfinite(psi):
-                c = s = math.nan
-            else:
-                c, s = math.cos(psi), math.sin(psi)
-            for k, along_x in self._tilts:
-                u[k] = x[7] * c + x[6] * s if along_x else x[6] * c - x[7] * s
+        u = np.empty(len(self.channels))
+        _channel_inputs_into(x, U, self._u_index, self._tilts, u)
         return u
 
     @staticmethod
@@ -213,15 +214,22 @@ class ChannelEstimator:
         """Run the observers if their tick is due, with the input applied since the last."""
         if not self.schedule.due(t):
             return
-        y = x[self._meas]
-        u = self.channel_inputs(x, U)
-        # (sums of a few Python floats: faster than a numpy reduction of so short arrays)
-        if not math.isfinite(sum(y.tolist()) + sum(u.tolist())):
-            self.skipped += 1
-            return
-        f = self._bank.update_unchecked(y, u)[self._f_index] - self._known
-        self.accel[self._acc] = f
-        self._accel0[self._acc] = f
+        if self._bank.primed:  # the usual tick: one compiled call
+            ok = _bank_tick(
+                x, U, self._meas, self._u_index, self._tilts, *self._bank.kernel_state(),
+                self._f_index, self._known, self._acc, self.accel, self._accel0,
+            )  # fmt: skip
+            if not ok:
+                self.skipped += 1
+                return
+        else:
+            y, u = x[self._meas], self.channel_inputs(x, U)
+            if not (np.isfinite(y).all() and np.isfinite(u).all()):
+                self.skipped += 1
+                return
+            f = self._bank.update_unchecked(y, u)[self._f_index] - self._known
+            self.accel[self._acc] = f
+            self._accel0[self._acc] = f
         self._loop_d = None
 
     def shift_input(self, dU: np.ndarray) -> None:
@@ -350,3 +358,59 @@ def make_estimator(
     if cfg.kind == "luenberger":
         return LuenbergerEstimator(cfg, loops)
     return NoEstimator()
+
+
+@numba.njit(cache=True)
+def _channel_inputs_into(
+    x: np.ndarray, U: np.ndarray, u_index: np.ndarray, tilts: np.ndarray, out: np.ndarray
+) -> None:  # pragma: no cover - compiled
+    """Each channel's input (:meth:`ChannelEstimator.channel_inputs`) into ``out``: body
+    input ``U[u_index[k]]``, or for a tilt channel ``(k, along_x)`` the tilt at heading ψ."""
+    for k in range(u_index.shape[0]):
+        out[k] = U[u_index[k]]
+    if tilts.shape[0]:
+        c, s = math.cos(x[8]), math.sin(x[8])  # NaN for a non-finite heading
+        for i in range(tilts.shape[0]):
+            k = tilts[i, 0]
+            out[k] = x[7] * c + x[6] * s if tilts[i, 1] else x[6] * c - x[7] * s
+
+
+@numba.njit(cache=True)
+def _bank_tick(
+    x: np.ndarray,
+    U: np.ndarray,
+    meas: np.ndarray,
+    u_index: np.ndarray,
+    tilts: np.ndarray,
+    fused: np.ndarray,
+    x_hat: np.ndarray,
+    innovation: np.ndarray,
+    C: np.ndarray,
+    current: bool,
+    f_index: np.ndarray,
+    known: np.ndarray,
+    acc: np.ndarray,
+    accel: np.ndarray,
+    accel0: np.ndarray,
+) -> bool:  # pragma: no cover - compiled
+    """A primed tick of :class:`ChannelEstimator`: measurements ``x[meas]``, the channels'
+    inputs, the bank's update in place (:func:`~quadmpc.estimation._observer.fused_update`)
+    and each channel's ``f̂`` less what its model knows into ``accel`` and ``accel0``;
+    ``False`` (nothing changed) if a measurement or an input is not finite."""
+    y = np.empty(meas.shape[0])
+    for j in range(meas.shape[0]):
+        y[j] = x[meas[j]]
+    u = np.empty(u_index.shape[0])
+    _channel_inputs_into(x, U, u_index, tilts, u)
+    for v in y:
+        if not math.isfinite(v):
+            return False
+    for v in u:
+        if not math.isfinite(v):
+            return False
+    fused_update(fused, x_hat, innovation, C, current, u, y)
+    for k in range(f_index.shape[0]):
+        f = x_hat[f_index[k]] - known[k]
+        accel[acc[k]] = f
+        accel0[acc[k]] = f
+    return True

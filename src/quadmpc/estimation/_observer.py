@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from typing import Literal
 
+import numba
 import numpy as np
 
 from quadmpc._validate import as_array
@@ -221,6 +222,9 @@ class DiscreteLuenberger:
         K = np.eye(A.shape[0]) - L @ C if form == "current" else np.eye(A.shape[0])
         self._fused = np.hstack([K @ A, K @ B, L])
         self._x0 = np.zeros(A.shape[0]) if x0 is None else vector(x0, "x0", A.shape[0])
+        # The estimate and the last innovation, updated in place (see :meth:`kernel_state`).
+        self._x = np.empty(A.shape[0])
+        self._innovation = np.zeros(C.shape[0])
         self.reset()
 
     @property
@@ -256,8 +260,20 @@ class DiscreteLuenberger:
 
     def reset(self, x0: object | None = None) -> None:
         """Restart from ``x0`` (default: the initial estimate given at construction)."""
-        self._x = self._x0.copy() if x0 is None else vector(x0, "x0", self._A.shape[0])
-        self._innovation: np.ndarray | None = None  # None until the first update
+        self._x[:] = self._x0 if x0 is None else vector(x0, "x0", self._A.shape[0])
+        self._primed = False  # no update since the start: no previous sample
+
+    @property
+    def primed(self) -> bool:
+        """Whether an update ran since the start or the last :meth:`reset` (the next one
+        then forms its prior from the previous sample)."""
+        return self._primed
+
+    def kernel_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
+        """``(fused, x̂, innovation, C, current)`` for a compiled caller that runs the
+        primed update itself (:func:`fused_update`): the estimate and the innovation are
+        the observer's own arrays, updated in place, valid for the observer's lifetime."""
+        return self._fused, self._x, self._innovation, self._C, self._form == "current"
 
     def update(self, y: object, u_prev: object) -> np.ndarray:
         """Process the measurement ``y(k)`` and the previous input ``u(k−1)``.
@@ -279,16 +295,52 @@ class DiscreteLuenberger:
     def update_unchecked(self, y: np.ndarray, u_prev: np.ndarray) -> np.ndarray:
         """:meth:`update` without validation, for a hot loop that passes finite float
         arrays of the right lengths (``y`` (p,), ``u_prev`` (m,))."""
-        if self._innovation is None:  # the first update: the prior is the estimate
-            self._innovation = y - self._C @ self._x
+        if not self._primed:  # the first update: the prior is the estimate
+            self._primed = True
+            self._innovation[:] = y - self._C @ self._x
             if self._form == "current":
-                self._x = self._x + self._L @ self._innovation
-        elif self._form == "current":
-            self._x = self._fused @ np.concatenate((self._x, u_prev, y))
+                self._x += self._L @ self._innovation
         else:
-            self._x = self._fused @ np.concatenate((self._x, u_prev, self._innovation))
-            self._innovation = y - self._C @ self._x
+            fused_update(*self.kernel_state(), u_prev, y)
         return self._x.copy()
+
+
+@numba.njit(cache=True)
+def fused_update(
+    fused: np.ndarray,
+    x: np.ndarray,
+    innovation: np.ndarray,
+    C: np.ndarray,
+    current: bool,
+    u: np.ndarray,
+    y: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """A primed observer update in place, one product (see :class:`DiscreteLuenberger`).
+
+    Current form (4.26–4.27): ``x̂ ← fused·[x̂; u; y]`` with
+    ``fused = [(I − LC)A, (I − LC)B, L]``. Prediction form (4.24):
+    ``x̂ ← fused·[x̂; u; innovation]`` with ``fused = [A, B, L]``, then
+    ``innovation ← y − C·x̂``.
+    """
+    n, m = x.shape[0], u.shape[0]
+    new = np.zeros(n)
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += fused[i, j] * x[j]
+        for j in range(m):
+            acc += fused[i, n + j] * u[j]
+        last = y if current else innovation
+        for j in range(last.shape[0]):
+            acc += fused[i, n + m + j] * last[j]
+        new[i] = acc
+    x[:] = new
+    if not current:
+        for i in range(y.shape[0]):
+            acc = 0.0
+            for j in range(n):
+                acc += C[i, j] * x[j]
+            innovation[i] = y[i] - acc
 
 
 def _fmt(v: np.ndarray) -> str:
