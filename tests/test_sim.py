@@ -4,6 +4,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import quadmpc
 from quadmpc.control import input_limits
@@ -337,6 +339,33 @@ def test_a_schedule_is_on_its_tick_to_the_rounding_it_ticks_with():
         if schedule.due(t):
             assert schedule.on_tick(t) and not schedule.on_tick(t + 0.01)
     assert schedule.count == len(range(0, 40_000, 300))
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    period=st.sampled_from([0.001, 0.01, 0.05, 0.1, 0.3, 1.0 / 3.0]),
+    t0=st.floats(-50.0, 50.0),
+    per_call=st.integers(1, 7),
+    dt=st.sampled_from([0.001, 0.002, 0.005]),
+    start=st.integers(0, 2_000_000),
+)
+def test_a_schedules_quick_rejection_never_changes_its_answer(period, t0, per_call, dt, start):
+    # due() first rejects times well before the next tick; the same calls with that
+    # shortcut disabled (the exact test only) give the same answers, counts and errors
+    from quadmpc.control.loops import Schedule
+
+    quick, exact = Schedule(period, "q", strict=False), Schedule(period, "e", strict=False)
+    for s in (quick, exact):
+        s.reset(t0)
+    for j in range(400):
+        t = t0 + (start + j * per_call) * dt
+        exact._quiet_until = -math.inf
+        assert quick.due(t) == exact.due(t)
+        assert (quick.count, quick.skipped, quick.last_tick) == (
+            exact.count,
+            exact.skipped,
+            exact.last_tick,
+        )
 
 
 def test_priority_mixer_runs_within_limits():

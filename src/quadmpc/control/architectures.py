@@ -72,6 +72,7 @@ class QuadController(ABC):
             )
             for name, loop in settings.loops.items()
         }
+        self._inner = [self.loops[name] for name in self.inner_names]
         self.estimator = make_estimator(quad, settings.estimator, self.loops, strict=strict)
         self.allocation = RotorAllocation(quad, settings.allocation)
         self.faults = (
@@ -149,7 +150,7 @@ class QuadController(ABC):
             loop = self.loops[name]
             if loop.schedule.due(t):
                 self._solve_outer(loop, t, x, reference)
-        due = [self.loops[n] for n in self.inner_names if self.loops[n].schedule.due(t)]
+        due = [loop for loop in self._inner if loop.schedule.due(t)]
         if due:
             self._solve_inner(due, t, x, reference)
         return self.command

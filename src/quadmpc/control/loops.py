@@ -156,6 +156,14 @@ class Schedule:
         self.count = 0
         self.skipped = 0
         self.last_tick = t0
+        self._quiet()
+
+    def _quiet(self) -> None:
+        """Set the time before which :meth:`due` is surely false: a thousandth of a
+        period before the next tick, which the rounding :meth:`due` allows
+        (``1e-9·max(1, |t|)`` of a period) cannot reach below ``|t| = 10⁵`` s."""
+        quiet = self.t0 + (self.count - 1e-3) * self.period
+        self._quiet_until = quiet if max(abs(self.t0), abs(quiet)) < 1e5 else -math.inf
 
     def on_tick(self, t: float) -> bool:
         """Whether ``t`` is the time of the last tick served, to the rounding :meth:`due`
@@ -165,6 +173,8 @@ class Schedule:
 
     def due(self, t: float) -> bool:
         """True (and the tick is consumed) when a tick time not yet served has been reached."""
+        if t < self._quiet_until:  # well before the next tick
+            return False
         phase = (t - self.t0) / self.period
         reach = phase + _TICK_EPS * max(1.0, abs(t))
         if reach < self.count:  # floor(reach) < count
@@ -181,6 +191,7 @@ class Schedule:
         self.skipped += k - self.count
         self.count = k + 1
         self.last_tick = self.t0 + k * self.period
+        self._quiet()
         return True
 
 
