@@ -460,20 +460,20 @@ class MPCLoop:
         )
         # Where each input's applied value comes from: ("U"|"w", index), or None for a
         # virtual input (a state commanded to an inner loop: its own last command).
-        # Where each input's applied value comes from in [U; w; own last command]: a body
-        # input, a rotor command, or for a virtual input (a state commanded to an inner
-        # loop) its own last command.
-        self._applied = np.array(
-            [
-                INPUT_NAMES.index(u)
-                if u in INPUT_NAMES
-                else len(INPUT_NAMES) + ROTOR_NAMES.index(u)
-                if u in ROTOR_NAMES
-                else len(INPUT_NAMES) + len(ROTOR_NAMES) + j
-                for j, u in enumerate(inputs)
-            ],
-            dtype=np.intp,
-        )
+        # Where the inputs' applied values come from: a run of the body inputs (0), of the
+        # rotor commands (1), or for virtual inputs (states commanded to an inner loop) of
+        # the loop's own last command (2); every loop of the two schemes has one such run.
+        sources = [
+            (0, INPUT_NAMES.index(u))
+            if u in INPUT_NAMES
+            else (1, ROTOR_NAMES.index(u))
+            if u in ROTOR_NAMES
+            else (2, j)
+            for j, u in enumerate(inputs)
+        ]
+        kind, start = sources[0]
+        assert sources == [(kind, start + j) for j in range(len(sources))], inputs
+        self._applied = (kind, slice(start, start + len(sources)))
         self._u_box = (u_lo, u_hi)  # the loop's own input bounds (physical and settings)
         self.schedule = Schedule(settings.Ts, f"loop {name!r}", strict=strict_timing)
         self.preview_offsets = settings.Ts * np.arange(1, N + 1)
@@ -540,8 +540,10 @@ class MPCLoop:
     def applied_input(self, U: np.ndarray, w: np.ndarray) -> np.ndarray:
         """The input the loop's model saw over its last period: applied rotor/body inputs,
         or the loop's own last command for virtual inputs (tilts, climb rate)."""
-        last = self.u0 if self.u0 is not None else self.model.u_trim
-        return np.concatenate((U, w, last))[self._applied]
+        kind, part = self._applied
+        if kind == 2:
+            return (self.u0 if self.u0 is not None else self.model.u_trim)[part]
+        return (U, w)[kind][part]  # a view
 
     def plan_at(self, times: np.ndarray) -> np.ndarray:
         """The latest plan's inputs held (ZOH) at the given times, shape (len(times), m)."""
