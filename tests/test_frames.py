@@ -342,3 +342,15 @@ def test_bad_rotation_matrices_refused():
 def test_errors_name_the_argument(call, error, message):
     with pytest.raises(error, match=message):
         call()
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(-1e4, 1e4))
+def test_wrap_angle_is_the_same_direction_in_minus_pi_to_pi(a):
+    from quadmpc.model import wrap_angle
+
+    w = wrap_angle(np.array([a]))[0]
+    assert -np.pi <= w < np.pi
+    tol = 1e-12 * max(1.0, abs(a))
+    assert abs(np.cos(w) - np.cos(a)) <= tol and abs(np.sin(w) - np.sin(a)) <= tol
+    assert abs(abs(w) - abs(np.angle(np.exp(1j * a)))) <= tol or abs(abs(w) - np.pi) <= tol

@@ -44,7 +44,7 @@ from quadmpc.control.settings import is_architecture
 from quadmpc.errors import ConfigError, ParameterError
 from quadmpc.estimation import thesis_quadrotor_esos
 from quadmpc.io.scenario import QuadrotorScenario, Scenario, list_scenarios, load_scenario
-from quadmpc.model import DISTURBANCE_NAMES
+from quadmpc.model import DISTURBANCE_NAMES, wrap_angle
 from quadmpc.mpc import SolveStatus
 from quadmpc.references import REFERENCE_KINDS
 from quadmpc.simulation import SimResult
@@ -403,9 +403,9 @@ def _channel(result: SimResult, channel: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _error(result: SimResult, channel: str) -> np.ndarray:
-    """A channel's tracking error (the yaw error wrapped to (−π, π])."""
+    """A channel's tracking error (the yaw error wrapped to [−π, π))."""
     y, r = _channel(result, channel)
-    return np.angle(np.exp(1j * (y - r))) if channel == "psi" else y - r
+    return wrap_angle(y - r) if channel == "psi" else y - r
 
 
 def wind_deviation(windy: SimResult, calm: SimResult) -> tuple[float, float]:

@@ -3,6 +3,7 @@ dynamics, its linearization, and attitude/state conversions (:mod:`quadmpc.model
 
 from quadmpc.model.actuators import CommandDelay, MotorFault, rotor_efficiency
 from quadmpc.model.dynamics import Quadrotor, mixing_matrix
+from quadmpc.model.frames import wrap_angle
 from quadmpc.model.linearize import (
     SUBSYSTEMS,
     Subsystem,
@@ -29,6 +30,7 @@ __all__ = [
     "mixing_matrix",
     "rotor_efficiency",
     "subsystem",
+    "wrap_angle",
     "zoh",
     "zoh_stack",
 ]

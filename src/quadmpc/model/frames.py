@@ -58,6 +58,11 @@ VelocityFrame = Literal["world", "body"]
 FloatOrArray = float | np.ndarray
 
 
+def wrap_angle(angle: np.ndarray) -> np.ndarray:
+    """Angles (rad) wrapped to ``[−π, π)``: a heading difference the short way round."""
+    return np.remainder(angle + np.pi, 2 * np.pi) - np.pi
+
+
 def _trailing(value: object, name: str, *trailing: int) -> np.ndarray:
     """``value`` as a finite float64 array whose last dimensions are ``trailing``."""
     arr = as_array(value, name)
@@ -394,4 +399,5 @@ __all__ = [
     "quaternion_to_matrix",
     "state_from_rigid_body",
     "state_to_rigid_body",
+    "wrap_angle",
 ]

@@ -47,7 +47,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from quadmpc.model import DISTURBANCE_NAMES, INPUT_NAMES, STATE_NAMES, QuadParams, Quadrotor
+from quadmpc.model import (
+    DISTURBANCE_NAMES,
+    INPUT_NAMES,
+    STATE_NAMES,
+    QuadParams,
+    Quadrotor,
+    wrap_angle,
+)
 from quadmpc.references import PathLike, advance
 
 if TYPE_CHECKING:
@@ -203,6 +210,10 @@ class PlantRateMetrics:
             for name, (lo, hi) in info.bounds.items()
             if name in STATE_NAMES and name not in info.inputs
         ]
+        bounds = self._state_bounds
+        self._bound_col = np.array([col for _, col, _, _ in bounds], dtype=np.intp)
+        self._bound_lo = np.array([lo for _, _, lo, _ in bounds], dtype=float)
+        self._bound_hi = np.array([hi for _, _, _, hi in bounds], dtype=float)
         self._steps = [_StepTracker() for _ in _AXES] if step else []
         self._n = 0
         self._t_end = math.nan
@@ -237,16 +248,17 @@ class PlantRateMetrics:
         self._t_end = float(t[-1])
         err = np.empty((t.size, 4))
         err[:, 0:3] = x[:, 0:3] - ref_pos
-        err[:, 3] = np.angle(np.exp(1j * (x[:, 8] - ref_yaw)))
+        err[:, 3] = wrap_angle(x[:, 8] - ref_yaw)
         self._sq += np.sum(err**2, axis=0)
         np.maximum(self._peak, np.max(np.abs(err), axis=0), out=self._peak)
         for tracker, i in zip(self._steps, range(3), strict=False):
             tracker.add(t, x[:, i], ref_pos[:, i])
         if self._path is not None:
             self._path.add(t, x[:, 0:3])
-        for j, (_, col, lo, hi) in enumerate(self._state_bounds):
-            v = x[:, col]
-            self._violation[j] = max(self._violation[j], np.max(v - hi), np.max(lo - v))
+        if self._state_bounds:  # the largest violation of each bound (NaN rows ignored)
+            v = x[:, self._bound_col]
+            worst = np.fmax(np.max(v - self._bound_hi, axis=0), np.max(self._bound_lo - v, axis=0))
+            np.fmax(self._violation, worst, out=self._violation)
         p = self._params
         self._rotor_violation = max(
             self._rotor_violation, float(np.max(w - p.w_max)), float(np.max(p.w_min - w))

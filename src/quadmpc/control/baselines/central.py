@@ -26,7 +26,7 @@ from quadmpc.control.baselines.base import TickOutcome
 from quadmpc.control.baselines.gains import BaselineDesign
 from quadmpc.control.baselines.lqr import IntegralLQR
 from quadmpc.control.baselines.settings import BaselineSettings
-from quadmpc.model import Quadrotor
+from quadmpc.model import Quadrotor, wrap_angle
 from quadmpc.mpc import LinearMPC
 from quadmpc.references import ReferenceLike
 
@@ -79,8 +79,7 @@ class CentralMPC(IntegralLQR):
         # x̃: positions relative to the reference's current one, in the heading frame
         xr = np.array([self.deviation(r, origin, psi) for r in ref])
         x_tilde = self.deviation(x, origin, psi)
-        near = np.remainder(xr[:, 8] - x_tilde[8] + math.pi, 2 * math.pi) - math.pi
-        xr[:, 8] = x_tilde[8] + np.unwrap(near)
+        xr[:, 8] = x_tilde[8] + np.unwrap(wrap_angle(xr[:, 8] - x_tilde[8]))
         xi = self.augmented(x_tilde, psi)
         n12 = slice(0, 12)
         self._r[:, n12] = xr[1:]

@@ -44,7 +44,7 @@ from quadmpc.control.baselines.central import central_horizon
 from quadmpc.control.baselines.gains import BaselineDesign
 from quadmpc.control.baselines.lqr import TRACKED_INDEX, IntegralLQR
 from quadmpc.control.baselines.settings import BaselineSettings
-from quadmpc.model import Quadrotor, jacobians, zoh_stack
+from quadmpc.model import Quadrotor, jacobians, wrap_angle, zoh_stack
 from quadmpc.mpc.backends import DaqpBackend, QPData, SolveStatus
 from quadmpc.mpc.linear import default_soft_weight
 from quadmpc.references import ReferenceLike
@@ -196,8 +196,7 @@ class NonlinearMPC(IntegralLQR):
         xi[:, 0:3], xi[:, 3:6] = s.pos, s.vel
         xi[:, 6:9] = desired_angles(force, s.yaw)
         xi[:, 11] = s.yaw_rate
-        near = np.remainder(xi[:, 8] - psi + math.pi, 2 * math.pi) - math.pi
-        xi[:, 8] = psi + np.unwrap(near)
+        xi[:, 8] = psi + np.unwrap(wrap_angle(xi[:, 8] - psi))
         u = np.sqrt(np.einsum("ij,ij->i", force, force))[:, None] * self.quad.M_inv[:, 0]
         if self.lag:
             xi[:, 12:16] = u
