@@ -458,8 +458,6 @@ class MPCLoop:
             soft=settings.soft,
             on_nonfinite="fallback",
         )
-        # Where each input's applied value comes from: ("U"|"w", index), or None for a
-        # virtual input (a state commanded to an inner loop: its own last command).
         # Where the inputs' applied values come from: a run of the body inputs (0), of the
         # rotor commands (1), or for virtual inputs (states commanded to an inner loop) of
         # the loop's own last command (2); every loop of the two schemes has one such run.

@@ -323,6 +323,7 @@ def fused_update(
     ``innovation ← y − C·x̂``.
     """
     n, m = x.shape[0], u.shape[0]
+    last = y if current else innovation
     new = np.zeros(n)
     for i in range(n):
         acc = 0.0
@@ -330,7 +331,6 @@ def fused_update(
             acc += fused[i, j] * x[j]
         for j in range(m):
             acc += fused[i, n + j] * u[j]
-        last = y if current else innovation
         for j in range(last.shape[0]):
             acc += fused[i, n + m + j] * last[j]
         new[i] = acc
