@@ -45,6 +45,7 @@ import math
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
+import numba
 import numpy as np
 
 from quadmpc.model import (
@@ -211,21 +212,23 @@ class PlantRateMetrics:
             if name in STATE_NAMES and name not in info.inputs
         ]
         bounds = self._state_bounds
-        self._bound_col = np.array([col for _, col, _, _ in bounds], dtype=np.intp)
+        self._bound_col = np.array([col for _, col, _, _ in bounds], dtype=np.int64)
         self._bound_lo = np.array([lo for _, _, lo, _ in bounds], dtype=float)
         self._bound_hi = np.array([hi for _, _, _, hi in bounds], dtype=float)
         self._steps = [_StepTracker() for _ in _AXES] if step else []
         self._n = 0
         self._t_end = math.nan
+        self._w_limits = np.array([params.w_min, params.w_max])
         self._sq = np.zeros(4)  # x, y, z, ψ
         self._peak = np.zeros(4)
-        self._violation = np.zeros(len(self._state_bounds))
-        self._rotor_violation = self._effort_sq = 0.0
-        self._tilt_cos = 1.0  # cos of the largest tilt so far
-        self._saturated = 0
+        self._violation = np.full(len(self._state_bounds), -np.inf)
+        # the largest rotor command beyond its limits, the sum of squared command deviations
+        # from hover, the cos of the largest tilt, the plant steps with a clipped rotor
+        self._totals = np.array([-np.inf, 0.0, 1.0, 0.0])
         self._dist_sq = np.zeros(len(DISTURBANCE_NAMES))
-        self._dist_finite = np.ones(len(DISTURBANCE_NAMES), dtype=bool)
+        self._dist_finite = np.ones(len(DISTURBANCE_NAMES), dtype=np.bool_)
         self._short_sq, self._short_peak, self._short_n = np.zeros(4), np.zeros(4), 0
+        self._no_cmd = np.empty((0, 4))
 
     def add(
         self,
@@ -246,32 +249,23 @@ class PlantRateMetrics:
             return
         self._n += t.size
         self._t_end = float(t[-1])
-        err = np.empty((t.size, 4))
-        err[:, 0:3] = x[:, 0:3] - ref_pos
-        err[:, 3] = wrap_angle(x[:, 8] - ref_yaw)
-        self._sq += np.sum(err**2, axis=0)
-        np.maximum(self._peak, np.max(np.abs(err), axis=0), out=self._peak)
         for tracker, i in zip(self._steps, range(3), strict=False):
             tracker.add(t, x[:, i], ref_pos[:, i])
         if self._path is not None:
             self._path.add(t, x[:, 0:3])
-        if self._state_bounds:  # the largest violation of each bound (NaN rows ignored)
-            v = x[:, self._bound_col]
-            worst = np.fmax(np.max(v - self._bound_hi, axis=0), np.max(self._bound_lo - v, axis=0))
-            np.fmax(self._violation, worst, out=self._violation)
-        p = self._params
-        self._rotor_violation = max(
-            self._rotor_violation, float(np.max(w - p.w_max)), float(np.max(p.w_min - w))
+        _accumulate(
+            *(np.ascontiguousarray(a, dtype=float) for a in (x, ref_pos)),
+            np.ascontiguousarray(wrap_angle(x[:, 8] - ref_yaw), dtype=float),
+            np.ascontiguousarray(w, dtype=float),
+            np.ascontiguousarray(saturated, dtype=np.bool_),
+            *(np.ascontiguousarray(a, dtype=float) for a in (d_true, d_est, U)),
+            self._no_cmd if U_cmd is None else np.ascontiguousarray(U_cmd, dtype=float),
+            (self._bound_col, self._bound_lo, self._bound_hi),
+            (self._w0, self._w_limits),
+            (self._sq, self._peak, self._violation, self._totals),
+            (self._dist_sq, self._dist_finite, self._short_sq, self._short_peak),
         )
-        self._effort_sq += float(np.sum((w - self._w0) ** 2))
-        self._tilt_cos = min(self._tilt_cos, float(np.min(np.cos(x[:, 6]) * np.cos(x[:, 7]))))
-        self._saturated += int(np.count_nonzero(np.any(saturated, axis=1)))
-        self._dist_finite &= np.all(np.isfinite(d_est), axis=0)
-        self._dist_sq += np.sum((d_est - d_true) ** 2, axis=0)
         if U_cmd is not None:
-            short = U_cmd - U
-            self._short_sq += np.sum(short**2, axis=0)
-            np.maximum(self._short_peak, np.max(np.abs(short), axis=0), out=self._short_peak)
             self._short_n += t.size
 
     def metrics(self) -> dict[str, Any]:
@@ -295,10 +289,11 @@ class PlantRateMetrics:
             m.update(self._path.metrics())
         for (name, *_), v in zip(self._state_bounds, self._violation, strict=True):
             m[name] = float(max(0.0, v))
-        m["violation_rotor"] = float(max(0.0, self._rotor_violation))
-        m["tilt_max"] = float(np.arccos(np.clip(self._tilt_cos, -1.0, 1.0)))
-        m["effort_w_rms"] = float(np.sqrt(self._effort_sq / (4 * n)))
-        m["saturation_fraction"] = self._saturated / n
+        rotor_violation, effort_sq, tilt_cos, saturated = self._totals.tolist()
+        m["violation_rotor"] = float(max(0.0, rotor_violation))
+        m["tilt_max"] = float(np.arccos(np.clip(tilt_cos, -1.0, 1.0)))
+        m["effort_w_rms"] = float(np.sqrt(effort_sq / (4 * n)))
+        m["saturation_fraction"] = int(saturated) / n
         for i, ch in enumerate(DISTURBANCE_NAMES):
             if self._dist_finite[i]:
                 m[f"disturbance_rmse_{ch}"] = float(np.sqrt(self._dist_sq[i] / n))
@@ -307,6 +302,82 @@ class PlantRateMetrics:
                 m[f"shortfall_rms_{name}"] = float(np.sqrt(self._short_sq[i] / self._short_n))
                 m[f"shortfall_max_{name}"] = float(self._short_peak[i])
         return m
+
+
+@numba.njit(cache=True)
+def _accumulate(
+    x: np.ndarray,
+    ref_pos: np.ndarray,
+    yaw_err: np.ndarray,
+    w: np.ndarray,
+    saturated: np.ndarray,
+    d_true: np.ndarray,
+    d_est: np.ndarray,
+    U: np.ndarray,
+    U_cmd: np.ndarray,
+    bounds: tuple[np.ndarray, np.ndarray, np.ndarray],
+    rotors: tuple[np.ndarray, np.ndarray],
+    tracking: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    estimates: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+) -> None:
+    """Fold plant steps into :class:`PlantRateMetrics`' accumulators, in one pass.
+
+    ``bounds``: the state columns bounded and their lower and upper bounds; ``rotors``: the
+    hover command and ``[w_min, w_max]``; ``tracking``: the sums of squared and the largest
+    errors of x, y, z, ψ (``yaw_err`` already wrapped), the largest violation of each state
+    bound, and the totals ``[largest rotor command beyond its limits, sum of squared
+    command deviations from hover, cos of the largest tilt, steps with a clipped rotor]``;
+    ``estimates``: the sums of squared disturbance-estimate errors, whether each estimate
+    was finite throughout, and the sums of squared and the largest body-input shortfalls
+    (``U_cmd − U``; ``U_cmd`` with no rows when not logged).
+
+    A NaN error sticks in its largest error (as ``numpy.maximum``); NaN states are ignored
+    by the bounds and the tilt, NaN commands by the rotor limits.
+    """
+    cols, lo, hi = bounds
+    w0, limits = rotors
+    sq, peak, violation, totals = tracking
+    dist_sq, dist_finite, short_sq, short_peak = estimates
+    with_cmd = U_cmd.shape[0] == x.shape[0]
+    rotor_violation, effort_sq, tilt_cos, clipped = totals[0], totals[1], totals[2], totals[3]
+    for k in range(x.shape[0]):
+        for i in range(4):
+            e = yaw_err[k] if i == 3 else x[k, i] - ref_pos[k, i]
+            sq[i] += e * e
+            e = abs(e)
+            if peak[i] == peak[i] and not peak[i] >= e:  # NaN included
+                peak[i] = e
+        for j in range(cols.shape[0]):  # NaN: no comparison holds
+            v = x[k, cols[j]]
+            if v - hi[j] > violation[j]:
+                violation[j] = v - hi[j]
+            if lo[j] - v > violation[j]:
+                violation[j] = lo[j] - v
+        any_clipped = False
+        for i in range(4):
+            if w[k, i] - limits[1] > rotor_violation:
+                rotor_violation = w[k, i] - limits[1]
+            if limits[0] - w[k, i] > rotor_violation:
+                rotor_violation = limits[0] - w[k, i]
+            effort_sq += (w[k, i] - w0[i]) ** 2
+            any_clipped = any_clipped or saturated[k, i]
+        if any_clipped:
+            clipped += 1.0
+        c = math.cos(x[k, 6]) * math.cos(x[k, 7])
+        if c < tilt_cos:
+            tilt_cos = c
+        for i in range(d_est.shape[1]):
+            e = d_est[k, i]
+            dist_finite[i] = dist_finite[i] and math.isfinite(e)
+            dist_sq[i] += (e - d_true[k, i]) ** 2
+        if with_cmd:
+            for i in range(4):
+                e = U_cmd[k, i] - U[k, i]
+                short_sq[i] += e * e
+                e = abs(e)
+                if short_peak[i] == short_peak[i] and not short_peak[i] >= e:
+                    short_peak[i] = e
+    totals[0], totals[1], totals[2], totals[3] = rotor_violation, effort_sq, tilt_cos, clipped
 
 
 def _tick_solve_times(loops: dict[str, dict[str, np.ndarray]]) -> dict[str, float]:
