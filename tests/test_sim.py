@@ -328,6 +328,26 @@ def test_held_rotor_commands_are_clipped_to_the_limits_and_never_non_finite():
     assert ctrl.command is cmd  # nothing issued
 
 
+@settings(max_examples=100, deadline=None)
+@given(psi=st.floats(-10.0, 10.0), seed=st.integers(0, 1000))
+def test_the_cascade_inner_reference_gives_the_outer_tilts_at_any_heading(psi, seed):
+    from quadmpc.control.architectures import _cascade_inner_reference
+
+    rng = np.random.default_rng(seed)
+    plan, yaw = rng.normal(0.0, 0.2, (10, 3)), rng.normal(0.0, 1.0, 10)  # θ, φ, ż held
+    r = _cascade_inner_reference(plan, psi, True, yaw)  # ż, φ, θ, ψ
+    theta, phi = r[:, 2], r[:, 1]
+    # at heading ψ the body tilts give the world accelerations the outer loop planned:
+    # ẍ = g(θ cψ + φ sψ) = g·θ_x and ÿ = g(θ sψ − φ cψ) = −g·φ_y
+    np.testing.assert_allclose(theta * math.cos(psi) + phi * math.sin(psi), plan[:, 0], atol=1e-12)
+    np.testing.assert_allclose(theta * math.sin(psi) - phi * math.cos(psi), -plan[:, 1], atol=1e-12)
+    np.testing.assert_array_equal(r[:, 0], plan[:, 2])
+    np.testing.assert_array_equal(r[:, 3], yaw)
+    plain = _cascade_inner_reference(plan, psi, False, yaw)
+    np.testing.assert_array_equal(plain[:, [2, 1]], plan[:, [0, 1]])
+    np.testing.assert_array_equal(plain[:, [0, 3]], r[:, [0, 3]])
+
+
 def test_a_schedule_is_on_its_tick_to_the_rounding_it_ticks_with():
     from quadmpc.control.loops import Schedule
 

@@ -26,6 +26,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable
 from typing import ClassVar
 
+import numba
 import numpy as np
 
 from quadmpc.control.actuators import RotorModel
@@ -40,14 +41,48 @@ from quadmpc.model import INPUT_NAMES, QuadParams, Quadrotor
 from quadmpc.references import ReferenceLike, ReferenceSample
 
 
+@numba.njit(cache=True)
 def yaw_rotate(tilt_x: np.ndarray, tilt_y: np.ndarray, psi: float) -> tuple[np.ndarray, np.ndarray]:
-    """Body pitch/roll that give the outer loops' world tilts at heading ψ.
+    """Body pitch/roll that give the outer loops' world tilts at heading ψ (compiled: arrays
+    or floats).
 
     The x and y models (ẍ = g·θ_x, ÿ = −g·φ_y) hold at ψ = 0; at heading ψ the linearized
     accelerations are ẍ = g(θ cψ + φ sψ), ÿ = g(θ sψ − φ cψ), solved here for (θ, φ).
     """
     c, s = math.cos(psi), math.sin(psi)
     return c * tilt_x - s * tilt_y, s * tilt_x + c * tilt_y
+
+
+@numba.njit(cache=True)
+def _cascade_inner_reference(
+    plan: np.ndarray, psi: float, compensate: bool, yaw: np.ndarray
+) -> np.ndarray:
+    """The cascade inner loop's reference preview ``[ż, φ, θ, ψ]`` (N, 4): the outer plan's
+    ``[θ, φ, ż]`` held at the inner preview times, its tilts turned to the heading ψ
+    (:func:`yaw_rotate`) when ``compensate``, and the trajectory's yaw."""
+    tx = np.ascontiguousarray(plan[:, 0])
+    ty = np.ascontiguousarray(plan[:, 1])
+    r = np.empty((plan.shape[0], 4))
+    if compensate:
+        rx, ry = yaw_rotate(tx, ty, psi)
+        r[:, 1], r[:, 2] = ry, rx
+    else:
+        r[:, 1], r[:, 2] = ty, tx
+    r[:, 0] = plan[:, 2]
+    r[:, 3] = yaw
+    return r
+
+
+@numba.njit(cache=True)
+def _clip_and_mix(
+    w: np.ndarray, lo: float, hi: float, M: np.ndarray
+) -> tuple[bool, np.ndarray, np.ndarray, np.ndarray]:
+    """Whether the rotor commands ``w`` are finite; ``M·w_c`` for ``w_c``, ``w`` clipped to
+    ``[lo, hi]`` (mixing 2.37); ``w_c``; which rotors were clipped."""
+    clipped = np.empty(4)
+    for i in range(4):
+        clipped[i] = min(max(w[i], lo), hi)
+    return np.isfinite(w).all(), M @ clipped, clipped, clipped != w
 
 
 class QuadController(ABC):
@@ -90,11 +125,11 @@ class QuadController(ABC):
 
     def _hold(self, w: np.ndarray, t: float) -> None:
         """Issue the rotor commands ``w`` (4,) clipped to the rotor limits."""
-        if not math.isfinite(sum(w.tolist())):  # a few Python floats: no numpy reduction
-            raise NonFiniteError(f"rotor commands: contains NaN or infinity: {w}")
         p = self.quad.params
-        w_sat = np.minimum(np.maximum(w, p.w_min), p.w_max)
-        self._issue(Command(t, self.allocation.M @ w_sat, w_sat, w_sat != w))
+        finite, U, w_sat, saturated = _clip_and_mix(w, p.w_min, p.w_max, self.allocation.M)
+        if not finite:
+            raise NonFiniteError(f"rotor commands: contains NaN or infinity: {w}")
+        self._issue(Command(t, U, w_sat, saturated))
 
     def _issue(self, command: Command) -> None:
         self.command = command
@@ -292,10 +327,8 @@ class CascadeController(QuadController):
     ) -> None:
         (loop,) = loops
         plan = self.loops["outer"].plan_at(self._times(t, loop))  # columns θ, φ, ż
-        tx, ty = plan[:, 0], plan[:, 1]
-        if self.settings.yaw_compensation:
-            tx, ty = yaw_rotate(tx, ty, x[8])
-        r = np.column_stack([plan[:, 2], ty, tx, self._preview(ref, t, loop).yaw])
+        yaw = self._preview(ref, t, loop).yaw
+        r = _cascade_inner_reference(plan, x[8], self.settings.yaw_compensation, yaw)
         self._hold(self._solve(loop, t, x, r), t)
 
 

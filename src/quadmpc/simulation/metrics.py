@@ -254,12 +254,15 @@ class PlantRateMetrics:
         if self._path is not None:
             self._path.add(t, x[:, 0:3])
         _accumulate(
-            *(np.ascontiguousarray(a, dtype=float) for a in (x, ref_pos)),
-            np.ascontiguousarray(wrap_angle(x[:, 8] - ref_yaw), dtype=float),
-            np.ascontiguousarray(w, dtype=float),
+            _floats(x),
+            _floats(ref_pos),
+            _floats(wrap_angle(x[:, 8] - ref_yaw)),
+            _floats(w),
             np.ascontiguousarray(saturated, dtype=np.bool_),
-            *(np.ascontiguousarray(a, dtype=float) for a in (d_true, d_est, U)),
-            self._no_cmd if U_cmd is None else np.ascontiguousarray(U_cmd, dtype=float),
+            _floats(d_true),
+            _floats(d_est),
+            _floats(U),
+            self._no_cmd if U_cmd is None else _floats(U_cmd),
             (self._bound_col, self._bound_lo, self._bound_hi),
             (self._w0, self._w_limits),
             (self._sq, self._peak, self._violation, self._totals),
@@ -302,6 +305,12 @@ class PlantRateMetrics:
                 m[f"shortfall_rms_{name}"] = float(np.sqrt(self._short_sq[i] / self._short_n))
                 m[f"shortfall_max_{name}"] = float(self._short_peak[i])
         return m
+
+
+def _floats(a: np.ndarray) -> np.ndarray:
+    """``a`` as a C-contiguous float64 array (itself when it is one): one compiled
+    signature for every chunk."""
+    return np.ascontiguousarray(a, dtype=np.float64)
 
 
 @numba.njit(cache=True)
