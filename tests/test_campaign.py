@@ -18,7 +18,7 @@ from quadmpc.errors import ConfigError
 from quadmpc.io import campaign as cmp
 from quadmpc.io import simulate_scenario as simulate
 from quadmpc.io.files import load_result, load_scenario_of
-from quadmpc.io.scenario import QuadrotorScenario, load_scenario
+from quadmpc.io.scenario import QuadrotorScenario, list_scenarios, load_scenario
 
 EXAMPLE = Path(__file__).parents[1] / "examples" / "campaign-estimators.yaml"
 ENV = {**os.environ, "MPLBACKEND": "Agg", "COLUMNS": "200"}
@@ -289,10 +289,10 @@ def test_an_interrupted_campaign_resumes_without_loss_or_duplicates(
 def test_a_failing_run_is_recorded_and_retried_only_on_request(tiny, tmp_path, monkeypatch):
     real_run = QuadrotorScenario.run
 
-    def flaky(scenario, progress=None):
+    def flaky(scenario, progress=None, **kwargs):
         if scenario.seed == 1 and scenario.controller.estimator.kind == "eso":
             raise RuntimeError("solver on fire")
-        return real_run(scenario, progress)
+        return real_run(scenario, progress, **kwargs)
 
     monkeypatch.setattr(QuadrotorScenario, "run", flaky)
     table = cmp.run_campaign(tiny, tmp_path, executor="serial")
@@ -448,8 +448,8 @@ def test_an_interrupted_run_is_never_saved_as_done(tmp_path, monkeypatch):
 
     real_run = QuadrotorScenario.run
 
-    def cut_short(scenario, progress=None):
-        result = real_run(scenario, progress)
+    def cut_short(scenario, progress=None, **kwargs):
+        result = real_run(scenario, progress, **kwargs)
         result.termination = Termination.INTERRUPTED  # as if Ctrl-C hit mid-run
         return result
 
@@ -523,3 +523,62 @@ def test_the_comparison_table_script_summarises_and_marks_the_best():
     text = table.markdown(summary, 2).splitlines()
     assert text[2].startswith("| mpc | **2/2** | **0.2** | **0.65** |")
     assert text[3].startswith("| pid | 1/2 | 0.5 | 1.2 | **8.59** |")
+
+
+_QUAD_PRESETS = [
+    s["name"] for s in list_scenarios() if load_scenario(s["name"]).kind == "quadrotor"
+]
+_TIMING_METRICS = ("wall_time", "real_time_factor", "solve_us")
+
+
+@pytest.mark.parametrize("name", _QUAD_PRESETS)
+def test_a_kept_controller_flies_the_next_seed_as_a_new_one_would(name):
+    # a campaign worker keeps its last run's controller for the next run of the same design
+    duration = 12.0 if name.startswith("motor-fault") else 2.0  # the fault starts at 10 s
+    sc = load_scenario(name, {"duration": duration, "seed": 1})
+    other = load_scenario(name, {"duration": duration, "seed": 2})
+    fresh = sc.run()
+    kept = cmp._controller(other)
+    other.run(controller=kept)  # flown once before, on another seed
+    assert cmp._controller(sc) is kept
+    again = sc.run(controller=kept)
+    assert again.termination == fresh.termination
+    for field in ("t", "x", "U", "w", "saturated", "d_est", "d_true"):
+        np.testing.assert_array_equal(getattr(again, field), getattr(fresh, field), field)
+    assert again.loops.keys() == fresh.loops.keys()
+    for loop, log in fresh.loops.items():
+        for key, column in log.items():
+            if key != "solve_time":
+                np.testing.assert_array_equal(again.loops[loop][key], column, f"{loop}.{key}")
+    assert again.events == fresh.events
+    timing = [k for k in fresh.metrics if k.startswith(_TIMING_METRICS)]
+    strip = lambda m: {k: v for k, v in m.items() if k not in timing}  # noqa: E731
+    assert strip(again.metrics) == strip(fresh.metrics)
+
+
+def test_a_worker_builds_anew_for_another_design_another_thread_or_after_a_failure():
+    import threading
+
+    sc = load_scenario("thesis-fig-3.9", {"duration": 0.5})
+    first = cmp._controller(sc)
+    assert cmp._controller(load_scenario("thesis-fig-3.9", {"duration": 0.5, "seed": 9})) is first
+    changed = load_scenario("thesis-fig-3.9", {"duration": 0.5, "controller.loops.x.N": 20})
+    assert cmp._controller(changed) is not first
+    assert cmp._controller(sc) is not first  # only the last design is kept
+    kept = cmp._controller(sc)
+    elsewhere: list[object] = []
+    thread = threading.Thread(target=lambda: elsewhere.append(cmp._controller(sc)))
+    thread.start()
+    thread.join()
+    assert elsewhere[0] is not kept  # a thread of an in-process cluster has its own
+    assert cmp._controller(sc) is kept
+    assert cmp._controller(load_scenario("thesis-fig-4.3")) is None  # LADRC: nothing kept
+
+    def boom(*args, **kwargs):
+        raise RuntimeError("a bug")
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(QuadrotorScenario, "run", boom)
+        out = cmp.execute_run(sc.to_dict(), ["rmse_*"])
+    assert out["termination"] == "error" and "a bug" in out["message"]
+    assert cmp._controller(sc) is not kept  # the failed run's controller is not flown again

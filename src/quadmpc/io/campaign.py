@@ -52,6 +52,7 @@ import json
 import math
 import os
 import re
+import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, wait
@@ -76,7 +77,7 @@ from pydantic import (
 )
 
 from quadmpc import _forkserver
-from quadmpc.errors import ConfigError
+from quadmpc.errors import ConfigError, ParameterError
 from quadmpc.io.files import (
     StagedFolder,
     inside,
@@ -93,6 +94,8 @@ from quadmpc.io.files import (
 )
 from quadmpc.io.scenario import (
     NAME_PATTERN,
+    QuadrotorScenario,
+    Scenario,
     format_validation_error,
     read_data_file,
     read_scenario,
@@ -516,6 +519,27 @@ def select_metrics(metrics: Mapping[str, Any], patterns: Sequence[str]) -> dict[
     }
 
 
+#: The controller of this thread's last run and its scenario's design key.
+_BUILT = threading.local()
+
+
+def _controller(sc: Scenario) -> Any:
+    """The controller of this thread's last run if ``sc`` has the same design (the runs of
+    a campaign's seeds: building it is most of a short run), else a new one, kept for the
+    next run. None for an LADRC experiment (it has no controller to keep)."""
+    if not isinstance(sc, QuadrotorScenario):
+        return None
+    key = sc.design_key()
+    if getattr(_BUILT, "key", None) != key:
+        _BUILT.key, _BUILT.controller = None, None  # the old one is gone even if this fails
+        try:
+            _BUILT.controller = sc.make_controller()
+        except ParameterError as exc:  # as Scenario.run reports it
+            raise ConfigError(str(exc)) from None
+        _BUILT.key = key
+    return _BUILT.controller
+
+
 def execute_run(
     scenario: Mapping[str, Any], metrics: Sequence[str], save_dir: str | None = None
 ) -> dict[str, Any]:
@@ -540,7 +564,12 @@ def execute_run(
     sc = None
     try:
         sc = scenario_from_dict(scenario)
-        result = sc.run()
+        controller = _controller(sc)
+        try:
+            result = sc.run() if controller is None else sc.run(controller=controller)
+        except BaseException:
+            _BUILT.key = None  # a run cut short in the controller: the next builds anew
+            raise
         if result.termination is Termination.INTERRUPTED:
             raise KeyboardInterrupt  # a cut-short run is not a result: never saved as done
         outcome: dict[str, Any] = {
@@ -1059,7 +1088,10 @@ def run_campaign(
         remove_leftovers(folder)
     save = campaign.spec.save_runs
     records: dict[str, dict[str, Any]] = {}
+    present = {p.name for p in results.iterdir()} if results.is_dir() else set()
     for run in campaign.iter_runs():
+        if f"{run.id}.json" not in present:
+            continue  # never run (one listing, not a path check per run)
         path = inside(results, f"{run.id}.json")
         record, problem = _read_record(path, run)
         if record is not None and save:

@@ -76,9 +76,15 @@ RESULT_KINDS: dict[str, Any] = {cls.kind: cls for cls in (SimResult, LadrcResult
 
 # -- writing ---------------------------------------------------------------------------------
 def inside(folder: Path, name: str) -> Path:
-    """``folder / name``, refusing a name that would leave ``folder`` (``..``, ``/``, links)."""
-    base = Path(folder).resolve()
-    target = (base / name).resolve()
+    """``folder / name``, refusing a name that would leave ``folder`` (``..``, ``/``, links).
+
+    ``folder`` is resolved; a plain name that is not a link is taken as it is (one ``lstat``),
+    any other is resolved too (a link is followed, and refused unless it stays inside).
+    """
+    base = Path(os.path.realpath(folder))
+    target = base / name
+    if name in ("", ".", "..") or "/" in name or os.path.islink(target):
+        target = target.resolve()
     if target.parent != base:
         raise ConfigError(f"output file {name!r}: must be a plain file name inside {folder}")
     return target

@@ -17,6 +17,7 @@ from __future__ import annotations
 import copy
 import functools
 import inspect
+import json
 import math
 import operator
 import re
@@ -876,6 +877,11 @@ class QuadrotorScenario(_Model):
         """The simulated vehicle with its faults."""
         return Plant(self.plant_params(), [f.fault() for f in self.faults])
 
+    def design_key(self) -> str:
+        """The scenario but its seed, as canonical JSON: two scenarios with the same key
+        build the same controller (:meth:`make_controller` does not read the seed)."""
+        return json.dumps(self.model_dump(mode="json", exclude={"seed"}), sort_keys=True)
+
     def make_controller(self) -> QuadController | BaselineController | PathFollower:
         """The controller, designed for the nominal vehicle (a baseline's gains capped by
         the sensors' latency as the MPC design's are), wrapped in a
@@ -959,16 +965,20 @@ class QuadrotorScenario(_Model):
         progress: Callable[[float], None] | None = None,
         *,
         series_file: str | Path | None = None,
+        controller: QuadController | BaselineController | PathFollower | None = None,
     ) -> SimResult:
         """Build every part and fly it (:func:`quadmpc.simulate`), with one BLAS thread
         (:func:`quadmpc._threads.one_blas_thread`); ``timing["build"]`` is the time taken
         to build the parts. ``series_file``: where the flight writes its time series as it
-        goes (memory then stays flat in duration; :func:`quadmpc.simulate`)."""
+        goes (memory then stays flat in duration; :func:`quadmpc.simulate`).
+        ``controller``: one :meth:`make_controller` of a scenario of the same
+        :meth:`design_key` built before, flown again (the flight resets it) instead of a
+        new one."""
         start = time.perf_counter()
         try:
             with one_blas_thread():
                 ref = self.make_reference()
-                controller = self.make_controller()
+                controller = self.make_controller() if controller is None else controller
                 build = time.perf_counter() - start
                 result = simulate(
                     self.make_plant(),
