@@ -572,7 +572,9 @@ def test_a_worker_builds_anew_for_another_design_another_thread_or_after_a_failu
     thread.join()
     assert elsewhere[0] is not kept  # a thread of an in-process cluster has its own
     assert cmp._controller(sc) is kept
-    assert cmp._controller(load_scenario("thesis-fig-4.3")) is None  # LADRC: nothing kept
+    ladrc = cmp.execute_run(load_scenario("thesis-fig-4.3").to_dict(), ["*"])
+    assert ladrc["termination"] == "completed"
+    assert cmp._controller(sc) is kept  # an LADRC experiment in between keeps it
 
     def boom(*args, **kwargs):
         raise RuntimeError("a bug")

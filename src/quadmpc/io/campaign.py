@@ -60,7 +60,7 @@ from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from fnmatch import fnmatch
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import numpy as np
 import pandas as pd
@@ -95,7 +95,6 @@ from quadmpc.io.files import (
 from quadmpc.io.scenario import (
     NAME_PATTERN,
     QuadrotorScenario,
-    Scenario,
     format_validation_error,
     read_data_file,
     read_scenario,
@@ -104,6 +103,10 @@ from quadmpc.io.scenario import (
     short_repr,
 )
 from quadmpc.result import Termination
+
+if TYPE_CHECKING:
+    from quadmpc.adrc.experiments import LadrcResult
+    from quadmpc.simulation.result import SimResult
 
 CAMPAIGN_FILE = "campaign.yaml"
 RESULTS_DIR = "results"
@@ -523,12 +526,10 @@ def select_metrics(metrics: Mapping[str, Any], patterns: Sequence[str]) -> dict[
 _BUILT = threading.local()
 
 
-def _controller(sc: Scenario) -> Any:
+def _controller(sc: QuadrotorScenario) -> Any:
     """The controller of this thread's last run if ``sc`` has the same design (the runs of
     a campaign's seeds: building it is most of a short run), else a new one, kept for the
-    next run. None for an LADRC experiment (it has no controller to keep)."""
-    if not isinstance(sc, QuadrotorScenario):
-        return None
+    next run."""
     key = sc.design_key()
     if getattr(_BUILT, "key", None) != key:
         _BUILT.key, _BUILT.controller = None, None  # the old one is gone even if this fails
@@ -564,12 +565,15 @@ def execute_run(
     sc = None
     try:
         sc = scenario_from_dict(scenario)
-        controller = _controller(sc)
-        try:
-            result = sc.run() if controller is None else sc.run(controller=controller)
-        except BaseException:
-            _BUILT.key = None  # a run cut short in the controller: the next builds anew
-            raise
+        result: SimResult | LadrcResult
+        if isinstance(sc, QuadrotorScenario):
+            try:
+                result = sc.run(controller=_controller(sc))
+            except BaseException:
+                _BUILT.key = None  # a run cut short in the controller: the next builds anew
+                raise
+        else:  # an LADRC experiment: no controller to keep
+            result = sc.run()
         if result.termination is Termination.INTERRUPTED:
             raise KeyboardInterrupt  # a cut-short run is not a result: never saved as done
         outcome: dict[str, Any] = {
