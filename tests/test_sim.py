@@ -281,18 +281,24 @@ def test_a_held_reference_is_the_reference_at_the_tick_time_from_the_cache():
     reference = quadmpc.load_scenario("thesis-fig-4.13").make_reference()
     cache = PreviewCache(0.1, 30, chunk=7)
     for k in (0, 1, 6, 7, 8, 250, 3):  # across refills, and back
-        held = cache.held(reference, k)
         direct = reference.sample(np.full(30, k * 0.1))
+        window = reference.sample((k + np.arange(1, 31)) * 0.1)
         for field in ("t", "pos", "vel", "acc", "yaw", "yaw_rate"):
-            np.testing.assert_array_equal(getattr(held, field), getattr(direct, field))
+            np.testing.assert_array_equal(cache.held(reference, k, field), getattr(direct, field))
+            np.testing.assert_allclose(
+                cache.window_field(reference, k, field), getattr(window, field), atol=1e-12
+            )
+            np.testing.assert_array_equal(
+                cache.window_field(reference, k, field), getattr(cache.window(reference, k), field)
+            )
     ctrl = quadmpc.load_scenario("thesis-fig-4.13").make_controller()
     loop = ctrl.loops["z"]
     ctrl.reset(np.zeros(12), 0.0)
     assert loop.schedule.due(0.0)
-    on_grid = ctrl._preview(reference, 0.0, loop)
-    off_grid = ctrl._preview(reference, 0.05, loop)  # not the loop's last tick
-    np.testing.assert_array_equal(on_grid.pos, reference.sample(np.zeros(loop.horizon)).pos)
-    np.testing.assert_array_equal(off_grid.pos, reference.sample(np.full(loop.horizon, 0.05)).pos)
+    on_grid = ctrl._preview(reference, 0.0, loop, "pos")
+    off_grid = ctrl._preview(reference, 0.05, loop, "pos")  # not the loop's last tick
+    np.testing.assert_array_equal(on_grid, reference.sample(np.zeros(loop.horizon)).pos)
+    np.testing.assert_array_equal(off_grid, reference.sample(np.full(loop.horizon, 0.05)).pos)
 
 
 def test_a_plan_is_held_at_the_times_asked_from_its_last_tick():

@@ -38,7 +38,7 @@ from quadmpc.control.loops import MPCLoop
 from quadmpc.control.settings import ControllerSettings
 from quadmpc.errors import NonFiniteError, ParameterError
 from quadmpc.model import INPUT_NAMES, QuadParams, Quadrotor
-from quadmpc.references import ReferenceLike, ReferenceSample
+from quadmpc.references import ReferenceLike
 
 
 @numba.njit(cache=True)
@@ -194,16 +194,17 @@ class QuadController(ABC):
         """Times of the loop's reference preview: its horizon, or ``t`` held without preview."""
         return t + loop.preview_offsets if self.settings.preview else np.full(loop.horizon, t)
 
-    def _preview(self, ref: ReferenceLike, t: float, loop: MPCLoop) -> ReferenceSample:
-        """The trajectory at the loop's preview times, or at ``t`` held over the horizon
-        without preview (from its :class:`PreviewCache` when the loop ticks on its grid, as
-        it does whenever ``update`` is called on time)."""
+    def _preview(self, ref: ReferenceLike, t: float, loop: MPCLoop, field: str) -> np.ndarray:
+        """A field (``pos``, ``yaw``, …) of the trajectory at the loop's preview times, or at
+        ``t`` held over the horizon without preview (from its :class:`PreviewCache` when the
+        loop ticks on its grid, as it does whenever ``update`` is called on time)."""
         if loop.schedule.on_tick(t):
             k = loop.schedule.count - 1
-            return (
-                loop.preview.window(ref, k) if self.settings.preview else loop.preview.held(ref, k)
-            )
-        return ref.sample(self._times(t, loop))
+            if self.settings.preview:
+                return loop.preview.window_field(ref, k, field)
+            return loop.preview.held(ref, k, field)
+        sample: np.ndarray = getattr(ref.sample(self._times(t, loop)), field)
+        return sample
 
     @property
     def skipped_ticks(self) -> int:
@@ -248,16 +249,15 @@ class SISOController(QuadController):
     }
 
     def _solve_outer(self, loop: MPCLoop, t: float, x: np.ndarray, ref: ReferenceLike) -> None:
-        s = self._preview(ref, t, loop)
-        self._solve(loop, t, x, s.pos[:, self._POS[loop.name], None])
+        pos = self._preview(ref, t, loop, "pos")
+        self._solve(loop, t, x, pos[:, self._POS[loop.name], None])
 
     def _solve_inner(
         self, loops: list[MPCLoop], t: float, x: np.ndarray, ref: ReferenceLike
     ) -> None:
         U = self._demand.copy()
-        # Previews are shared by the loops that tick now on the same horizon grid.
+        # Tilt previews are shared by the loops that tick now on the same horizon grid.
         tilts: dict[tuple[float, int], tuple[np.ndarray, np.ndarray]] = {}
-        samples: dict[tuple[float, int], ReferenceSample] = {}
 
         def solve(loop: MPCLoop) -> None:
             key = (loop.settings.Ts, loop.horizon)
@@ -265,11 +265,10 @@ class SISOController(QuadController):
                 if key not in tilts:
                     tilts[key] = self._tilt_preview(self._times(t, loop), x[8])
                 r = tilts[key][0 if loop.name == "theta" else 1][:, None]
+            elif loop.name == "psi":
+                r = self._preview(ref, t, loop, "yaw")[:, None]
             else:
-                if key not in samples:
-                    samples[key] = self._preview(ref, t, loop)
-                s = samples[key]
-                r = s.yaw[:, None] if loop.name == "psi" else s.pos[:, 2, None]
+                r = self._preview(ref, t, loop, "pos")[:, 2, None]
             U[self._channel[loop.name]] = self._solve(loop, t, x, r)[0]
 
         yaw_free = self.faults is not None and self.faults.yaw_free
@@ -319,15 +318,14 @@ class CascadeController(QuadController):
     inner_names = ("inner",)
 
     def _solve_outer(self, loop: MPCLoop, t: float, x: np.ndarray, ref: ReferenceLike) -> None:
-        s = self._preview(ref, t, loop)
-        self._solve(loop, t, x, s.pos)
+        self._solve(loop, t, x, self._preview(ref, t, loop, "pos"))
 
     def _solve_inner(
         self, loops: list[MPCLoop], t: float, x: np.ndarray, ref: ReferenceLike
     ) -> None:
         (loop,) = loops
         plan = self.loops["outer"].plan_at(self._times(t, loop))  # columns θ, φ, ż
-        yaw = self._preview(ref, t, loop).yaw
+        yaw = self._preview(ref, t, loop, "yaw")
         r = _cascade_inner_reference(plan, x[8], self.settings.yaw_compensation, yaw)
         self._hold(self._solve(loop, t, x, r), t)
 

@@ -6,6 +6,7 @@ consecutive previews share ``N − 1`` of those times, so :class:`PreviewCache` 
 reference once for a chunk of the grid ahead and hands out views of it: one vectorised
 sample every ``chunk`` ticks instead of one per tick. A loop without preview holds the
 reference at its tick time over the horizon (:meth:`PreviewCache.held`), from the same cache.
+A controller's loops ask for the one field they track (:meth:`PreviewCache.window_field`).
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ class PreviewCache:
         self._ref: ReferenceLike | None = None
         self._first = 0  # grid index of the first cached sample
         self._sample: ReferenceSample | None = None
-        self._held: tuple[np.ndarray, ...] | None = None  # each sample repeated N times
+        self._held: dict[str, np.ndarray] = {}  # a field's samples, each repeated N times
 
     def _cached(
         self, reference: ReferenceLike, first: int, last: int
@@ -55,7 +56,7 @@ class PreviewCache:
             self._ref, self._first = reference, first
             index = np.arange(first, last + 1 + self.chunk)
             s = self._sample = reference.sample(self.t0 + index * self.Ts)
-            self._held = None
+            self._held = {}
         return s, first - self._first
 
     def window(self, reference: ReferenceLike, k: int) -> ReferenceSample:
@@ -66,11 +67,18 @@ class PreviewCache:
             s.t[part], s.pos[part], s.vel[part], s.acc[part], s.yaw[part], s.yaw_rate[part]
         )
 
-    def held(self, reference: ReferenceLike, k: int) -> ReferenceSample:
-        """The reference at grid index ``k`` repeated ``N`` times (no preview): views into
-        the cache's samples repeated once per refill."""
+    def window_field(self, reference: ReferenceLike, k: int, field: str) -> np.ndarray:
+        """One field of :meth:`window` (a view into the cache): ``t``, ``pos``, ``vel``,
+        ``acc``, ``yaw`` or ``yaw_rate``."""
+        s, i = self._cached(reference, k + 1, k + self.N)
+        return getattr(s, field)[i : i + self.N]
+
+    def held(self, reference: ReferenceLike, k: int, field: str) -> np.ndarray:
+        """One field of the reference at grid index ``k`` repeated ``N`` times (no preview):
+        a view into the cache's samples of it repeated once per refill."""
         s, i = self._cached(reference, k, k)
-        if self._held is None:
-            fields = (s.t, s.pos, s.vel, s.acc, s.yaw, s.yaw_rate)
-            self._held = tuple(np.repeat(a[:, None], self.N, axis=1) for a in fields)
-        return ReferenceSample(*(a[i] for a in self._held))
+        repeated = self._held.get(field)
+        if repeated is None:
+            values = getattr(s, field)
+            repeated = self._held[field] = np.repeat(values[:, None], self.N, axis=1)
+        return repeated[i]
