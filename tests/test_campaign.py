@@ -584,3 +584,25 @@ def test_a_worker_builds_anew_for_another_design_another_thread_or_after_a_failu
         out = cmp.execute_run(sc.to_dict(), ["rmse_*"])
     assert out["termination"] == "error" and "a bug" in out["message"]
     assert cmp._controller(sc) is not kept  # the failed run's controller is not flown again
+
+
+def test_a_worker_validates_only_what_differs_from_its_last_run_but_the_seed():
+    from quadmpc.io.scenario import scenario_from_dict
+
+    base = load_scenario("thesis-fig-3.9", {"duration": 0.5}).to_dict()
+    first = cmp._validated(base)
+    for seed in (0, 7, 2**40):
+        data = {**base, "seed": seed}
+        got = cmp._validated(data)
+        assert got == scenario_from_dict(data) and got.seed == seed
+    assert cmp._validated(base) is not first  # a copy on its seed, never the kept one itself
+    for bad_seed in (-1, 1.5, True, "3"):  # refused as a new scenario would be
+        with pytest.raises(ConfigError, match="seed"):
+            cmp._validated({**base, "seed": bad_seed})
+    changed = {**base, "duration": 0.25}
+    assert cmp._validated(changed).duration == 0.25
+    broken = {**base, "duration": -1.0}
+    with pytest.raises(ConfigError, match="duration"):
+        cmp._validated(broken)
+    with pytest.raises(ConfigError, match="duration"):
+        cmp._validated({**broken, "seed": 3})  # a failed validation is not kept

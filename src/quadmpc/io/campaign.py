@@ -522,8 +522,26 @@ def select_metrics(metrics: Mapping[str, Any], patterns: Sequence[str]) -> dict[
     }
 
 
-#: The controller of this thread's last run and its scenario's design key.
+#: This thread's last run: its validated scenario and the JSON of its data but the seed
+#: (``scenario``, ``rest``), its controller and that scenario's design key.
 _BUILT = threading.local()
+
+
+def _validated(data: Mapping[str, Any]) -> Any:
+    """``data`` as a scenario (:func:`~quadmpc.io.scenario.scenario_from_dict`): this
+    thread's last quadrotor scenario on the seed of ``data`` when the rest of ``data`` is
+    the same (a campaign's seeds; validating is a fifth of a short run), else validated
+    anew."""
+    seed = data.get("seed")
+    rest = json.dumps({k: v for k, v in data.items() if k != "seed"}, sort_keys=True)
+    last = getattr(_BUILT, "scenario", None)
+    valid_seed = type(seed) is int and seed >= 0  # the scenario's own rule for a seed
+    if valid_seed and isinstance(last, QuadrotorScenario) and _BUILT.rest == rest:
+        return last.model_copy(update={"seed": seed})
+    _BUILT.scenario = None  # not kept if this fails
+    sc = scenario_from_dict(data)
+    _BUILT.scenario, _BUILT.rest = sc, rest
+    return sc
 
 
 def _controller(sc: QuadrotorScenario) -> Any:
@@ -564,7 +582,7 @@ def execute_run(
     start = time.perf_counter()
     sc = None
     try:
-        sc = scenario_from_dict(scenario)
+        sc = _validated(scenario)
         result: SimResult | LadrcResult
         if isinstance(sc, QuadrotorScenario):
             try:
