@@ -606,3 +606,38 @@ def test_a_worker_validates_only_what_differs_from_its_last_run_but_the_seed():
         cmp._validated(broken)
     with pytest.raises(ConfigError, match="duration"):
         cmp._validated({**broken, "seed": 3})  # a failed validation is not kept
+
+
+@pytest.mark.parametrize(("wall", "largest"), [(0.001, cmp.MAX_BATCH), (0.05, 5), (2.0, 1)])
+def test_runs_are_sent_in_batches_of_about_a_quarter_second(wall, largest):
+    from concurrent.futures import Future
+
+    in_flight, sizes, peak = [], [], [0]
+
+    def submit(batch):
+        sizes.append(len(batch))
+        future: Future = Future()
+        future.set_result([{"wall_time": wall, "seed": args[0]["seed"]} for args in batch])
+        in_flight.append(future)
+        peak[0] = max(peak[0], len(in_flight))
+        return future
+
+    def wait_first(futures):
+        done = futures[:1]
+        in_flight.remove(done[0])
+        return done
+
+    tasks = [(f"run-{i}", ({"seed": i}, [], None)) for i in range(200)]
+    got = list(cmp._bounded(tasks, submit, wait_first, window=4))
+    assert [run_id for run_id, _ in got] == [run_id for run_id, _ in tasks]  # each once
+    assert all(out["seed"] == int(run_id.split("-")[1]) for run_id, out in got)
+    assert sizes[0] == 1 and max(sizes) == largest == cmp._batch_size([wall])
+    assert peak[0] <= 4  # batches in flight
+
+
+def test_execute_runs_runs_a_batch_in_order():
+    data = load_scenario("thesis-fig-3.9", {"duration": 0.2}).to_dict()
+    outs = cmp.execute_runs([({**data, "seed": s}, ["rmse_*"], None) for s in (3, 1, 2)])
+    single = [cmp.execute_run({**data, "seed": s}, ["rmse_*"]) for s in (3, 1, 2)]
+    assert [o["metrics"] for o in outs] == [o["metrics"] for o in single]
+    assert all(o["termination"] == "completed" for o in outs)

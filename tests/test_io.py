@@ -152,3 +152,17 @@ def test_ladrc_round_trip(tmp_path):
     assert run.process == orig.process and run.settings == orig.settings
     assert run.metrics == orig.metrics
     assert back.metrics["settling_time"] == pytest.approx(orig.metrics["settling_time"])
+
+
+def test_only_a_durable_write_waits_for_the_disk(tmp_path, monkeypatch):
+    import os
+
+    synced = []
+    real = os.fsync
+    monkeypatch.setattr(os, "fsync", lambda fd: (synced.append(fd), real(fd)))
+    write_json(tmp_path, "a.json", {"x": 1.0})
+    assert len(synced) == 1
+    write_json(tmp_path, "b.json", {"x": 2.0}, durable=False)  # a checksummed record
+    assert len(synced) == 1
+    assert (tmp_path / "b.json").read_text() == '{\n  "x": 2.0\n}\n'
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.json", "b.json"]

@@ -631,25 +631,52 @@ def _serial(tasks: Iterable[tuple[str, Task]]) -> Iterator[tuple[str, dict[str, 
     return ((run_id, execute_run(*args)) for run_id, args in tasks)
 
 
+#: Seconds of runs a worker is sent at once: short runs go in batches of about this long
+#: (at most :data:`MAX_BATCH`), so that the campaign process's own work per batch (sending
+#: it, receiving and recording its results) is shared by several runs.
+BATCH_SECONDS = 0.25
+MAX_BATCH = 16
+
+
+def execute_runs(batch: Sequence[Task]) -> list[dict[str, Any]]:
+    """:func:`execute_run` of each task of ``batch``, in order (one call of an executor)."""
+    return [execute_run(*args) for args in batch]
+
+
+def _batch_size(walls: Sequence[float]) -> int:
+    """Runs per batch for runs that took ``walls`` seconds (the latest ones): about
+    :data:`BATCH_SECONDS` of them, one until a run has finished."""
+    if not walls:
+        return 1
+    typical = sorted(walls)[len(walls) // 2]
+    return max(1, min(MAX_BATCH, int(BATCH_SECONDS / max(typical, 1e-6))))
+
+
 def _bounded(
     tasks: Iterable[tuple[str, Task]],
-    submit: Callable[[Task], Any],
+    submit: Callable[[list[Task]], Any],
     wait_first: Callable[[list[Any]], Iterable[Any]],
     window: int,
 ) -> Iterator[tuple[str, dict[str, Any]]]:
-    """Submit ``tasks`` keeping at most ``window`` in flight; yield them as they finish.
+    """Submit ``tasks`` in batches (:func:`_batch_size` of the latest runs' wall times),
+    keeping at most ``window`` batches in flight; yield each run as its batch finishes.
 
-    ``submit`` returns a future; ``wait_first`` blocks until one of the given futures is
-    done and returns the done ones.
+    ``submit`` returns a future of the batch's outcomes (:func:`execute_runs`);
+    ``wait_first`` blocks until one of the given futures is done and returns the done ones.
     """
-    pending: dict[Any, str] = {}
+    pending: dict[Any, list[str]] = {}
+    walls: list[float] = []  # of the latest runs
+    tasks = iter(tasks)
 
     def finished() -> Iterator[tuple[str, dict[str, Any]]]:
         for future in wait_first(list(pending)):
-            yield pending.pop(future), future.result()
+            for run_id, outcome in zip(pending.pop(future), future.result(), strict=True):
+                walls.append(outcome["wall_time"])
+                yield run_id, outcome
+        del walls[:-20]
 
-    for run_id, args in tasks:
-        pending[submit(args)] = run_id
+    while batch := list(itertools.islice(tasks, _batch_size(walls))):
+        pending[submit([args for _, args in batch])] = [run_id for run_id, _ in batch]
         if len(pending) >= window:
             yield from finished()
     while pending:
@@ -665,7 +692,7 @@ def _local(workers: int) -> Iterator[Execute]:
         def execute(tasks: Iterable[tuple[str, Task]]) -> Iterator[tuple[str, dict[str, Any]]]:
             return _bounded(
                 tasks,
-                lambda args: submit(execute_run, *args),
+                lambda batch: submit(execute_runs, batch),
                 lambda fs: wait(fs, return_when=FIRST_COMPLETED).done,
                 2 * workers,
             )
@@ -789,8 +816,8 @@ def _dask(
         threads = sum(client.nthreads().values())
         submitted: list[Any] = []
 
-        def submit(args: Task) -> Any:
-            future = client.submit(execute_run, *args, pure=False)
+        def submit(batch: list[Task]) -> Any:
+            future = client.submit(execute_runs, batch, pure=False)
             submitted.append(future)
             return future
 
@@ -932,9 +959,10 @@ def _checksum(data: Mapping[str, Any]) -> str:
 
 
 def _write_record(folder: Path, record: Mapping[str, Any]) -> None:
-    """Write a run's record with a checksum of its content."""
+    """Write a run's record with a checksum of its content. Not synced to disk: a record a
+    power cut damaged fails its checksum on resume, and its run is done again."""
     data = jsonable(record)
-    write_json(folder, f"{record['id']}.json", {**data, "checksum": _checksum(data)})
+    write_json(folder, f"{record['id']}.json", {**data, "checksum": _checksum(data)}, durable=False)
 
 
 def _read_record(path: Path, run: Run) -> tuple[dict[str, Any] | None, str | None]:

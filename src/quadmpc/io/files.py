@@ -91,27 +91,30 @@ def inside(folder: Path, name: str) -> Path:
 
 
 @contextmanager
-def atomic_path(final: Path) -> Iterator[Path]:
+def atomic_path(final: Path, *, durable: bool = True) -> Iterator[Path]:
     """Yield a temporary path next to ``final``; rename it to ``final`` if the block succeeds.
 
     On any exception the temporary file is removed and ``final`` is left untouched, so a
-    file under a final name is never partially written.
+    file under a final name is never partially written. ``durable``: the content is on disk
+    (``fsync``) before the rename, so that it survives a power cut; without it, for a file
+    whose reader checks it (a campaign's checksummed records), a cut may leave it damaged.
     """
     tmp = final.with_name(f".{final.name}.{secrets.token_hex(6)}.tmp")
     os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))  # honours the umask
     try:
         yield tmp
-        with open(tmp, "rb") as fh:
-            os.fsync(fh.fileno())
+        if durable:
+            with open(tmp, "rb") as fh:
+                os.fsync(fh.fileno())
         os.replace(tmp, final)
     finally:
         tmp.unlink(missing_ok=True)
 
 
-def write_text(folder: Path, name: str, text: str) -> Path:
-    """Write ``text`` atomically to ``folder/name``."""
+def write_text(folder: Path, name: str, text: str, *, durable: bool = True) -> Path:
+    """Write ``text`` atomically to ``folder/name`` (``durable``: :func:`atomic_path`)."""
     final = inside(folder, name)
-    with atomic_path(final) as tmp:
+    with atomic_path(final, durable=durable) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return final
 
@@ -131,10 +134,11 @@ def jsonable(value: Any) -> Any:
     return value
 
 
-def write_json(folder: Path, name: str, data: Mapping[str, Any]) -> Path:
-    """Write ``data`` atomically as strict JSON (non-finite numbers as strings)."""
+def write_json(folder: Path, name: str, data: Mapping[str, Any], *, durable: bool = True) -> Path:
+    """Write ``data`` atomically as strict JSON (non-finite numbers as strings;
+    ``durable``: :func:`atomic_path`)."""
     text = json.dumps(jsonable(data), indent=2, ensure_ascii=False, allow_nan=False)
-    return write_text(folder, name, text + "\n")
+    return write_text(folder, name, text + "\n", durable=durable)
 
 
 def write_scenario(folder: Path, scenario: Scenario) -> Path:
