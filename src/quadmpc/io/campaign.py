@@ -25,8 +25,9 @@ refused. The :class:`Run` objects are made one at a time as they are needed, so 
 campaign of a million seeds is never held in memory. :func:`run_campaign` runs them on an executor —
 ``serial``, ``local`` (processes on this machine) or ``dask`` (a ``dask.distributed``
 cluster) — which receives each run's resolved scenario as plain data and returns a small
-plain dict (termination, message, wall time, the chosen metrics). Each finished run is
-written at once, atomically, with a checksum of its content, to ``<out>/results/<id>.json``;
+plain dict (termination, message, wall time, the chosen metrics); short runs go in batches
+of about :data:`BATCH_SECONDS`. Each finished run is written as soon as it is back,
+atomically, with a checksum of its content, to ``<out>/results/<id>.json``;
 a rerun into the same folder skips the runs already there (a run recorded as ``error`` only
 with ``retry_errors``), so a campaign can be interrupted and resumed without losing or
 duplicating runs; a damaged record (or, with ``save_runs``, a damaged run folder) is
