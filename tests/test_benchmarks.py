@@ -75,3 +75,12 @@ def test_the_other_benchmarks_run():
         _run("bench_allocation.py", "--repeats", "1", "--demands", "20"),
         [r"\| healthy \| \d", r"\| rotor 1 at 50 % \| \d"],
     )
+    src = str(BENCH.parent / "src")  # this tree against itself
+    tiny = ["--duration", "0.3", "--repeats", "1", "--rounds", "2"]
+    _lines(
+        _run("side_by_side.py", src, "--preset", "thesis-fig-3.9", *tiny),
+        [
+            rf"thesis-fig-3\.9 \(0\.3 s\): this tree \d+x, the other \d+x real time; per round "
+            rf"{_NUMBER}, {_NUMBER}; median ratio {_NUMBER}"
+        ],
+    )
