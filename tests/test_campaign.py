@@ -534,10 +534,16 @@ _TIMING_METRICS = ("wall_time", "real_time_factor", "solve_us")
 @pytest.mark.parametrize("name", _QUAD_PRESETS)
 def test_a_kept_controller_flies_the_next_seed_as_a_new_one_would(name):
     # a campaign worker keeps its last run's controller for the next run of the same design
-    duration = 12.0 if name.startswith("motor-fault") else 2.0  # the fault starts at 10 s
-    sc = load_scenario(name, {"duration": duration, "seed": 1})
-    other = load_scenario(name, {"duration": duration, "seed": 2})
+    changes: dict = {"duration": 1.0}
+    if name.startswith(
+        "motor-fault"
+    ):  # its fault, at 10 s, moved just past the detector arming (5 s)
+        changes = {"duration": 6.0, "faults": [{"rotor": 1, "efficiency": 0.5, "t0": 5.2}]}
+    sc = load_scenario(name, {**changes, "seed": 1})
+    other = load_scenario(name, {**changes, "seed": 2})
     fresh = sc.run()
+    if name.startswith("motor-fault"):
+        assert any(e["kind"] == "fault-detected" for e in fresh.events), fresh.events
     kept = cmp._controller(other)
     other.run(controller=kept)  # flown once before, on another seed
     assert cmp._controller(sc) is kept
