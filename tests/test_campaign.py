@@ -525,6 +525,11 @@ def test_the_comparison_table_script_summarises_and_marks_the_best():
     assert text[3].startswith("| pid | 1/2 | 0.5 | 1.2 | **8.59** |")
 
 
+def _kept(sc):
+    """The controller a worker flies for ``sc`` (kept from its last run, or new)."""
+    return cmp._controller(*cmp._validated(sc.to_dict()))
+
+
 _QUAD_PRESETS = [
     s["name"] for s in list_scenarios() if load_scenario(s["name"]).kind == "quadrotor"
 ]
@@ -544,9 +549,9 @@ def test_a_kept_controller_flies_the_next_seed_as_a_new_one_would(name):
     fresh = sc.run()
     if name.startswith("motor-fault"):
         assert any(e["kind"] == "fault-detected" for e in fresh.events), fresh.events
-    kept = cmp._controller(other)
+    kept = _kept(other)
     other.run(controller=kept)  # flown once before, on another seed
-    assert cmp._controller(sc) is kept
+    assert _kept(sc) is kept
     again = sc.run(controller=kept)
     assert again.termination == fresh.termination
     for field in ("t", "x", "U", "w", "saturated", "d_est", "d_true"):
@@ -566,21 +571,21 @@ def test_a_worker_builds_anew_for_another_design_another_thread_or_after_a_failu
     import threading
 
     sc = load_scenario("thesis-fig-3.9", {"duration": 0.5})
-    first = cmp._controller(sc)
-    assert cmp._controller(load_scenario("thesis-fig-3.9", {"duration": 0.5, "seed": 9})) is first
+    first = _kept(sc)
+    assert _kept(load_scenario("thesis-fig-3.9", {"duration": 0.5, "seed": 9})) is first
     changed = load_scenario("thesis-fig-3.9", {"duration": 0.5, "controller.loops.x.N": 20})
-    assert cmp._controller(changed) is not first
-    assert cmp._controller(sc) is not first  # only the last design is kept
-    kept = cmp._controller(sc)
+    assert _kept(changed) is not first
+    assert _kept(sc) is not first  # only the last design is kept
+    kept = _kept(sc)
     elsewhere: list[object] = []
-    thread = threading.Thread(target=lambda: elsewhere.append(cmp._controller(sc)))
+    thread = threading.Thread(target=lambda: elsewhere.append(_kept(sc)))
     thread.start()
     thread.join()
     assert elsewhere[0] is not kept  # a thread of an in-process cluster has its own
-    assert cmp._controller(sc) is kept
+    assert _kept(sc) is kept
     ladrc = cmp.execute_run(load_scenario("thesis-fig-4.3").to_dict(), ["*"])
     assert ladrc["termination"] == "completed"
-    assert cmp._controller(sc) is kept  # an LADRC experiment in between keeps it
+    assert _kept(sc) is kept  # an LADRC experiment in between keeps it
 
     def boom(*args, **kwargs):
         raise RuntimeError("a bug")
@@ -589,24 +594,24 @@ def test_a_worker_builds_anew_for_another_design_another_thread_or_after_a_failu
         mp.setattr(QuadrotorScenario, "run", boom)
         out = cmp.execute_run(sc.to_dict(), ["rmse_*"])
     assert out["termination"] == "error" and "a bug" in out["message"]
-    assert cmp._controller(sc) is not kept  # the failed run's controller is not flown again
+    assert _kept(sc) is not kept  # the failed run's controller is not flown again
 
 
 def test_a_worker_validates_only_what_differs_from_its_last_run_but_the_seed():
     from quadmpc.io.scenario import scenario_from_dict
 
     base = load_scenario("thesis-fig-3.9", {"duration": 0.5}).to_dict()
-    first = cmp._validated(base)
+    first, _ = cmp._validated(base)
     for seed in (0, 7, 2**40):
         data = {**base, "seed": seed}
-        got = cmp._validated(data)
+        got, _ = cmp._validated(data)
         assert got == scenario_from_dict(data) and got.seed == seed
-    assert cmp._validated(base) is not first  # a copy on its seed, never the kept one itself
+    assert cmp._validated(base)[0] is not first  # a copy on its seed, never the kept one itself
     for bad_seed in (-1, 1.5, True, "3"):  # refused as a new scenario would be
         with pytest.raises(ConfigError, match="seed"):
             cmp._validated({**base, "seed": bad_seed})
     changed = {**base, "duration": 0.25}
-    assert cmp._validated(changed).duration == 0.25
+    assert cmp._validated(changed)[0].duration == 0.25
     broken = {**base, "duration": -1.0}
     with pytest.raises(ConfigError, match="duration"):
         cmp._validated(broken)

@@ -78,7 +78,7 @@ from pydantic import (
 )
 
 from quadmpc import _forkserver
-from quadmpc.errors import ConfigError, ParameterError
+from quadmpc.errors import ConfigError
 from quadmpc.io.files import (
     StagedFolder,
     inside,
@@ -96,6 +96,8 @@ from quadmpc.io.files import (
 from quadmpc.io.scenario import (
     NAME_PATTERN,
     QuadrotorScenario,
+    Scenario,
+    config_errors,
     format_validation_error,
     read_data_file,
     read_scenario,
@@ -524,39 +526,37 @@ def select_metrics(metrics: Mapping[str, Any], patterns: Sequence[str]) -> dict[
 
 
 #: This thread's last run: its validated scenario and the JSON of its data but the seed
-#: (``scenario``, ``rest``), its controller and that scenario's design key.
+#: (``scenario``, ``rest``); its controller and the ``rest`` it was built for (``design``).
 _BUILT = threading.local()
 
 
-def _validated(data: Mapping[str, Any]) -> Any:
+def _validated(data: Mapping[str, Any]) -> tuple[Scenario, str]:
     """``data`` as a scenario (:func:`~quadmpc.io.scenario.scenario_from_dict`): this
     thread's last quadrotor scenario on the seed of ``data`` when the rest of ``data`` is
     the same (a campaign's seeds; validating is a fifth of a short run), else validated
-    anew."""
+    anew; and that rest as canonical JSON (two scenarios with the same build the same
+    controller: it does not read the seed)."""
     seed = data.get("seed")
     rest = json.dumps({k: v for k, v in data.items() if k != "seed"}, sort_keys=True)
     last = getattr(_BUILT, "scenario", None)
     valid_seed = type(seed) is int and seed >= 0  # the scenario's own rule for a seed
     if valid_seed and isinstance(last, QuadrotorScenario) and _BUILT.rest == rest:
-        return last.model_copy(update={"seed": seed})
+        return last.model_copy(update={"seed": seed}), rest
     _BUILT.scenario = None  # not kept if this fails
     sc = scenario_from_dict(data)
     _BUILT.scenario, _BUILT.rest = sc, rest
-    return sc
+    return sc, rest
 
 
-def _controller(sc: QuadrotorScenario) -> Any:
-    """The controller of this thread's last run if ``sc`` has the same design (the runs of
-    a campaign's seeds: building it is most of a short run), else a new one, kept for the
-    next run."""
-    key = sc.design_key()
-    if getattr(_BUILT, "key", None) != key:
-        _BUILT.key, _BUILT.controller = None, None  # the old one is gone even if this fails
-        try:
+def _controller(sc: QuadrotorScenario, design: str) -> Any:
+    """The controller of this thread's last run if it was built for the same ``design``
+    (:func:`_validated`; the runs of a campaign's seeds: building it is most of a short
+    run), else a new one, kept for the next run."""
+    if getattr(_BUILT, "design", None) != design:
+        _BUILT.design, _BUILT.controller = None, None  # the old one is gone even if this fails
+        with config_errors():
             _BUILT.controller = sc.make_controller()
-        except ParameterError as exc:  # as Scenario.run reports it
-            raise ConfigError(str(exc)) from None
-        _BUILT.key = key
+        _BUILT.design = design
     return _BUILT.controller
 
 
@@ -583,13 +583,13 @@ def execute_run(
     start = time.perf_counter()
     sc = None
     try:
-        sc = _validated(scenario)
+        sc, design = _validated(scenario)
         result: SimResult | LadrcResult
         if isinstance(sc, QuadrotorScenario):
             try:
-                result = sc.run(controller=_controller(sc))
+                result = sc.run(controller=_controller(sc, design))
             except BaseException:
-                _BUILT.key = None  # a run cut short in the controller: the next builds anew
+                _BUILT.design = None  # a run cut short in the controller: the next builds anew
                 raise
         else:  # an LADRC experiment: no controller to keep
             result = sc.run()

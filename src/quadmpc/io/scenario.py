@@ -14,10 +14,10 @@ overrides address any field by its dotted path (``controller.loops.x.N=20``).
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import functools
 import inspect
-import json
 import math
 import operator
 import re
@@ -25,7 +25,7 @@ import reprlib
 import time
 import types
 import typing
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Literal, cast
@@ -877,11 +877,6 @@ class QuadrotorScenario(_Model):
         """The simulated vehicle with its faults."""
         return Plant(self.plant_params(), [f.fault() for f in self.faults])
 
-    def design_key(self) -> str:
-        """The scenario but its seed, as canonical JSON: two scenarios with the same key
-        build the same controller (:meth:`make_controller` does not read the seed)."""
-        return json.dumps(self.model_dump(mode="json", exclude={"seed"}), sort_keys=True)
-
     def make_controller(self) -> QuadController | BaselineController | PathFollower:
         """The controller, designed for the nominal vehicle (a baseline's gains capped by
         the sensors' latency as the MPC design's are), wrapped in a
@@ -971,46 +966,53 @@ class QuadrotorScenario(_Model):
         (:func:`quadmpc._threads.one_blas_thread`); ``timing["build"]`` is the time taken
         to build the parts. ``series_file``: where the flight writes its time series as it
         goes (memory then stays flat in duration; :func:`quadmpc.simulate`).
-        ``controller``: one :meth:`make_controller` of a scenario of the same
-        :meth:`design_key` built before, flown again (the flight resets it) instead of a
-        new one."""
+        ``controller``: one :meth:`make_controller` of a scenario that differs from this one
+        in its seed at most (:meth:`make_controller` does not read it), built before and
+        flown again (the flight resets it) instead of a new one."""
         start = time.perf_counter()
-        try:
-            with one_blas_thread():
-                ref = self.make_reference()
-                controller = self.make_controller() if controller is None else controller
-                build = time.perf_counter() - start
-                result = simulate(
-                    self.make_plant(),
-                    controller,
-                    ref,
-                    duration=self.duration,
-                    dt=self.plant.dt,
-                    disturbances=self.make_disturbances(),
-                    sensors=self.sensors.suite(),
-                    x0=self.initial_state(ref),
-                    seed=self.seed,
-                    envelope=Envelope(
-                        self.plant.max_error,
-                        self.plant.max_tilt,
-                        self.plant.max_rate,
-                        self.plant.max_distance,
-                    ),
-                    name=self.name,
-                    meta={"figure": self.figure, "description": self.description},
-                    progress=progress,
-                    log_period=self.log.period(self.plant.dt),
-                    log_dtype=self.log.precision,
-                    series_file=series_file,
-                )
-        except ParameterError as exc:
-            raise ConfigError(str(exc)) from None
+        with config_errors(), one_blas_thread():
+            ref = self.make_reference()
+            controller = self.make_controller() if controller is None else controller
+            build = time.perf_counter() - start
+            result = simulate(
+                self.make_plant(),
+                controller,
+                ref,
+                duration=self.duration,
+                dt=self.plant.dt,
+                disturbances=self.make_disturbances(),
+                sensors=self.sensors.suite(),
+                x0=self.initial_state(ref),
+                seed=self.seed,
+                envelope=Envelope(
+                    self.plant.max_error,
+                    self.plant.max_tilt,
+                    self.plant.max_rate,
+                    self.plant.max_distance,
+                ),
+                name=self.name,
+                meta={"figure": self.figure, "description": self.description},
+                progress=progress,
+                log_period=self.log.period(self.plant.dt),
+                log_dtype=self.log.precision,
+                series_file=series_file,
+            )
         result.timing["build"] = build
         return result
 
     def to_dict(self) -> dict[str, Any]:
         """The fully resolved scenario as plain data (for ``scenario.yaml``)."""
         return self.model_dump(mode="json")
+
+
+@contextlib.contextmanager
+def config_errors() -> Iterator[None]:
+    """Report a :class:`~quadmpc.errors.ParameterError` raised while building or flying a
+    scenario's parts as the scenario's :class:`~quadmpc.errors.ConfigError`."""
+    try:
+        yield
+    except ParameterError as exc:
+        raise ConfigError(str(exc)) from None
 
 
 def _ladrc_number(value: float) -> float:

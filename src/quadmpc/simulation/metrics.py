@@ -202,7 +202,6 @@ class PlantRateMetrics:
         step: bool,
         path: PathLike | None = None,
     ) -> None:
-        self._params = params
         self._path = None if path is None else _PathTracker(path)
         self._w0 = Quadrotor(params).hover()[1]
         self._state_bounds = [
