@@ -105,6 +105,26 @@ def test_run_prints_where_the_time_went(main_job):
         assert re.search(rf"{part}[^,]* \d+\.\d\d s", line), part
 
 
+def test_a_flight_is_run_and_saved_without_pandas(tmp_path):
+    # pandas takes half a second to import: a flight and its files do without it (the
+    # loop table is written from pyarrow), and still read back as the same frames
+    code = (
+        "import sys; from quadmpc.cli import app\n"
+        "try: app(['run', 'thesis-fig-4.13', '--set', 'duration=0.5', '--no-plot', '-o', "
+        f"{str(tmp_path / 'run')!r}])\n"
+        "except SystemExit as e: assert e.code in (0, None), e.code\n"
+        "print(sorted(m for m in sys.modules if m.split('.')[0] == 'pandas'))"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip().splitlines()[-1] == "[]"
+    saved = load_result(tmp_path / "run")
+    loops = pd.read_parquet(tmp_path / "run" / "loops.parquet")
+    assert isinstance(loops["loop"].dtype, pd.CategoricalDtype)
+    assert list(loops["loop"].cat.categories) == list(saved.loops)
+    assert set(loops["status"]) == {"optimal"}
+
+
 def test_show_redraws_from_the_saved_folder(main_job, tmp_path):
     for png in main_job.glob("*.png"):
         png.unlink()

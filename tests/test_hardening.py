@@ -7,6 +7,7 @@ or a successful run; within seconds; result folders checked against their manife
 
 from __future__ import annotations
 
+import gc
 import json
 import math
 import os
@@ -367,7 +368,10 @@ def test_14_10_a_signal_after_the_command_returned_leaves_its_exit_status(monkey
         assert exit_.value.code in (0, None)
         assert signal.getsignal(signal.SIGTERM) == signal.SIG_IGN
         assert signal.getsignal(signal.SIGINT) == signal.SIG_IGN
+        # what is alive is out of the collector's reach: the teardown does not walk it
+        assert gc.get_freeze_count() > 0
     finally:
+        gc.unfreeze()
         for sig, handler in saved.items():
             signal.signal(sig, handler)
 

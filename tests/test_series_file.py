@@ -7,10 +7,14 @@ puts it in place without rewriting it.
 
 from __future__ import annotations
 
+import hypothesis.extra.numpy as hnp
+import hypothesis.strategies as st
 import numpy as np
 import pandas as pd
+import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+from hypothesis import given, settings
 
 import quadmpc.simulation.series as series
 import quadmpc.simulation.simulator as simulator
@@ -149,3 +153,36 @@ def test_max_rows_must_be_a_positive_integer(tmp_path, bad):
 
     with pytest.raises(ParameterError, match="max_rows: expected a positive integer"):
         load_result(tmp_path, max_rows=bad)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    values=hnp.arrays(
+        st.sampled_from([np.float64, np.float32, np.int64, np.int32, np.bool_]),
+        st.integers(0, 40),
+    ),
+    stride=st.integers(1, 3),
+)
+def test_a_numpy_column_becomes_the_array_pyarrow_makes_of_it(values, stride):
+    # built from its buffers (no pandas import) yet what pyarrow.array gives, NaN kept
+    column = values[::stride]
+    built = series.arrow_array(column)
+    expected = pa.array(column)
+    assert built.type == expected.type and built.null_count == 0
+    got, want = (a.to_numpy(zero_copy_only=False) for a in (built, expected))
+    assert got.dtype == want.dtype == column.dtype
+    np.testing.assert_array_equal(got, want)  # NaN where pyarrow has NaN
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    words=st.lists(st.text(max_size=6), min_size=1, max_size=5, unique=True),
+    data=st.data(),
+)
+def test_a_text_column_reads_back_as_its_categories(words, data):
+    codes = np.array(data.draw(st.lists(st.integers(0, len(words) - 1), max_size=30)), int)
+    column = series.arrow_categories(codes, words)
+    assert column.dictionary.to_pylist() == words
+    assert column.to_pylist() == [words[c] for c in codes]
+    frame = pa.table({"c": column}).to_pandas()
+    assert list(frame["c"].cat.categories) == words

@@ -3,7 +3,10 @@
 The interruption handlers (:mod:`quadmpc._interrupt`) are installed before the command line
 and its numerical libraries load, so that Ctrl-C or SIGTERM at any moment ends the command
 with status 130 or 143 and no traceback; once the command has returned they are ignored,
-so that one arriving while the interpreter tears down leaves the command's exit status.
+so that one arriving while the interpreter tears down leaves the command's exit status,
+and every object then alive is frozen out of the garbage collector (:func:`gc.freeze`):
+the interpreter's last collections would otherwise walk the numerical libraries' objects
+for 0.3–0.5 s before the process ends.
 The fork server (:mod:`quadmpc._forkserver`) of a command that will start worker processes
 — a local campaign's simulations, the figures of ``run``, ``compare`` and ``show`` — starts
 first of all, so that it imports quadmpc at the same time as the command line.
@@ -11,6 +14,7 @@ first of all, so that it imports quadmpc at the same time as the command line.
 
 from __future__ import annotations
 
+import gc
 import sys
 from collections.abc import Sequence
 
@@ -52,6 +56,7 @@ def main() -> None:
         app(prog_name="quadmpc")
     finally:
         _interrupt.finished()
+        gc.freeze()
 
 
 if __name__ == "__main__":

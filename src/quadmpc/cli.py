@@ -31,9 +31,8 @@ from datetime import datetime
 from fnmatch import fnmatch
 from importlib import metadata
 from pathlib import Path
-from typing import Annotated, Any, NoReturn, TypeVar
+from typing import TYPE_CHECKING, Annotated, Any, NoReturn, TypeVar
 
-import pandas as pd
 import typer
 from pydantic import BaseModel, Field, TypeAdapter, ValidationError
 from rich.console import Console
@@ -91,6 +90,9 @@ from quadmpc.io.scenario import (
 )
 from quadmpc.result import RunResult
 from quadmpc.simulation.result import FIGURE_POINTS
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 RUNS_DIR = Path("runs")
 COMPARE_FILE = "compare.json"

@@ -64,7 +64,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import numpy as np
-import pandas as pd
 import yaml
 from pydantic import (
     BaseModel,
@@ -107,7 +106,9 @@ from quadmpc.io.scenario import (
 )
 from quadmpc.result import Termination
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # pandas is imported by the tables: not by a worker, nor a flight
+    import pandas as pd
+
     from quadmpc.adrc.experiments import LadrcResult
     from quadmpc.simulation.result import SimResult
 
@@ -1001,6 +1002,8 @@ def results_table(campaign: Campaign, records: Mapping[str, Mapping[str, Any]]) 
     Columns: ``id``, ``group``, ``variant``, one per grid axis (its dotted path), ``seed``,
     ``termination``, ``message``, ``wall_time``, then the metrics.
     """
+    import pandas as pd
+
     done = [records[run.id] for run in campaign.iter_runs() if run.id in records]
     grid = list(campaign.spec.grid)
     columns: dict[str, list[Any]] = {
@@ -1026,6 +1029,8 @@ def summarize(table: pd.DataFrame) -> pd.DataFrame:
     ``count`` is the number of runs with a value (an ``error`` run has none); ``std`` is
     the sample standard deviation (NaN for a single run).
     """
+    import pandas as pd
+
     after = list(table.columns[table.columns.get_loc("wall_time") + 1 :])  # the metrics
     numeric = [
         c
@@ -1052,6 +1057,8 @@ def outcomes(table: pd.DataFrame) -> pd.DataFrame:
     one per outcome that occurred, in the order of :class:`~quadmpc.result.Termination`
     (``completed`` first), then ``error``; a run is a success only if ``completed``.
     """
+    import pandas as pd
+
     order = [t.value for t in Termination] + ["error"]
     seen = [name for name in order if (table["termination"] == name).any()]
     rows = []

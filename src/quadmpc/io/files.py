@@ -40,10 +40,9 @@ from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from enum import Enum
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import numpy as np
-import pandas as pd
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -60,6 +59,10 @@ from quadmpc.io.scenario import (
 from quadmpc.result import Figures, RunResult, Termination
 from quadmpc.simulation import SimResult
 from quadmpc.simulation.series import SeriesWriter, parquet_options
+
+if TYPE_CHECKING:  # pandas is imported where a table is made or read: not by a flight
+    import pandas as pd
+    import pyarrow as pa
 
 SCENARIO_FILE = "scenario.yaml"
 TIMESERIES_FILE = "timeseries.parquet"
@@ -155,13 +158,16 @@ def write_table(folder: Path, name: str, frame: pd.DataFrame) -> Path:
         if name.endswith(".csv"):
             frame.to_csv(tmp, index=False)
         else:
-            frame.to_parquet(tmp, index=False, engine="pyarrow", **parquet_options(frame))
+            import pyarrow as pa
+
+            options = parquet_options(pa.Schema.from_pandas(frame, preserve_index=False))
+            frame.to_parquet(tmp, index=False, engine="pyarrow", **options)
     return final
 
 
-def write_parts(folder: Path, name: str, parts: Iterable[pd.DataFrame]) -> Path:
-    """Write frames of the same columns as one Parquet file, atomically, a part at a
-    time (:class:`~quadmpc.simulation.series.SeriesWriter`)."""
+def write_parts(folder: Path, name: str, parts: Iterable[Mapping[str, Any] | pa.Table]) -> Path:
+    """Write parts of the same columns (tables or named columns) as one Parquet file,
+    atomically, a part at a time (:class:`~quadmpc.simulation.series.SeriesWriter`)."""
     final = inside(folder, name)
     with atomic_path(final) as tmp:
         writer = SeriesWriter(tmp)
@@ -525,6 +531,8 @@ def _read_table(path: Path, max_rows: int | None = None) -> pd.DataFrame:
     if not path.is_file():
         raise ConfigError(f"{path}: missing (the run stopped before saving its time series)")
     if max_rows is None:
+        import pandas as pd
+
         return pd.read_parquet(path, engine="pyarrow")
     import pyarrow as pa
     import pyarrow.parquet as pq

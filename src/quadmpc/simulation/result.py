@@ -14,6 +14,7 @@ import numpy as np
 from quadmpc.control import LoopInfo
 from quadmpc.model import DISTURBANCE_NAMES, INPUT_NAMES, ROTOR_NAMES, STATE_NAMES, QuadParams
 from quadmpc.result import Figures, Termination, drawn_by
+from quadmpc.simulation.series import arrow_categories, as_table
 
 _STATE_UNITS = ("m",) * 3 + ("m/s",) * 3 + ("rad",) * 3 + ("rad/s",) * 3
 _INPUT_UNITS = ("N", "N·m", "N·m", "N·m")
@@ -173,22 +174,22 @@ class SimResult:
 
     def tables(self) -> dict[str, Any]:
         """``{"loops": …}``: one row per solve of every loop (reference, input, solver
-        status, fallback, solve time, iterations, slack), columns named by the loop."""
-        import pandas as pd
+        status, fallback, solve time, iterations, slack), columns named by the loop, as a
+        :class:`pandas.DataFrame` (the text columns categorical)."""
+        import pyarrow as pa
 
         return {
-            stem: pd.concat(list(parts), ignore_index=True)
+            stem: pa.concat_tables(list(parts)).to_pandas()
             for stem, parts in self.table_parts().items()
         }
 
     def table_parts(self) -> dict[str, Iterator[Any]]:
-        """:meth:`tables` a loop at a time: frames of the same columns (each the whole
-        table's, NaN where a column is another loop's), made as they are read, so that a
-        long flight's solve table is never whole in memory when it is saved."""
-        import pandas as pd
-
-        # the text columns as categories, the same in every part: a small code per row,
-        # not a string object per row (a long flight has hundreds of thousands)
+        """:meth:`tables` a loop at a time: :class:`pyarrow.Table` parts of the same
+        columns (each the whole table's, NaN where a column is another loop's), made as they
+        are read, so that a long flight's solve table is never whole in memory when it is
+        saved."""
+        # the text columns dictionary-encoded, the same dictionary in every part: a small
+        # code per row, not a string per row (a long flight has hundreds of thousands)
         loop_names = list(self.loops)
         texts = {
             key: sorted({str(v) for log in self.loops.values() for v in np.unique(log[key])})
@@ -205,18 +206,19 @@ class SimResult:
 
         def parts() -> Iterator[Any]:
             if not self.loops:
-                yield pd.DataFrame()
+                yield as_table({})
             for loop, log in self.loops.items():
                 n = len(log["t"])
                 code = np.full(n, loop_names.index(loop))
-                cols: dict[str, Any] = {"loop": pd.Categorical.from_codes(code, loop_names)}
+                cols: dict[str, Any] = {"loop": arrow_categories(code, loop_names)}
                 cols.update({key: log[key] for key in _LOOP_SCALARS})
                 for key, values in texts.items():
-                    cols[key] = pd.Categorical(log[key], categories=values)
+                    text = np.asarray(log[key]).astype(str)
+                    cols[key] = arrow_categories(np.searchsorted(values, text), values)
                 for prefix, names in named[loop]:
                     arr = np.reshape(log[prefix.rstrip("_")], (n, len(names)))
                     cols.update({prefix + name: arr[:, i] for i, name in enumerate(names)})
-                yield pd.DataFrame(cols).reindex(columns=columns)
+                yield as_table({c: cols.get(c, np.full(n, np.nan)) for c in columns})
 
         return {"loops": parts()}
 

@@ -10,8 +10,14 @@ quadmpc writes.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    import pyarrow as pa
 
 #: Most logged rows a flight writing its series to a file keeps in memory (every k-th).
 KEPT_ROWS = 50_000
@@ -20,21 +26,61 @@ KEPT_ROWS = 50_000
 ROW_GROUP = 50_000
 
 
-def parquet_options(frame: Any) -> dict[str, Any]:
-    """Parquet writing options for the :class:`pandas.DataFrame` ``frame``: zstd, floating
-    columns byte-stream-split (their bytes grouped by significance, which compresses
-    sampled signals about 30 % better than plain encoding) and without dictionary, the
-    other columns dictionary-encoded."""
-    import pandas as pd
+def parquet_options(schema: pa.Schema) -> dict[str, Any]:
+    """Parquet writing options for a table of :class:`pyarrow.Schema` ``schema``: zstd,
+    floating columns byte-stream-split (their bytes grouped by significance, which
+    compresses sampled signals about 30 % better than plain encoding) and without
+    dictionary, the other columns dictionary-encoded."""
+    import pyarrow as pa
 
-    floats = [str(c) for c in frame.columns if pd.api.types.is_float_dtype(frame[c].dtype)]
-    others = [str(c) for c in frame.columns if str(c) not in set(floats)]
+    floats = [f.name for f in schema if pa.types.is_floating(f.type)]
+    others = [f.name for f in schema if f.name not in set(floats)]
     return {"compression": "zstd", "use_dictionary": others, "use_byte_stream_split": floats}
 
 
+def arrow_array(values: Any) -> pa.Array:
+    """A numeric or boolean numpy column as a :class:`pyarrow.Array`, NaN kept as NaN.
+
+    Built from the column's buffers, not by :func:`pyarrow.array`, whose first call imports
+    pandas (half a second) to check whether ``values`` is a pandas object: a flight then
+    writes its files without pandas.
+    """
+    import pyarrow as pa
+
+    a = np.ascontiguousarray(values)
+    if a.dtype == np.bool_:
+        bits = np.packbits(a, bitorder="little")
+        return pa.Array.from_buffers(pa.bool_(), a.size, [None, pa.py_buffer(bits)])
+    return pa.Array.from_buffers(pa.from_numpy_dtype(a.dtype), a.size, [None, pa.py_buffer(a)])
+
+
+def arrow_categories(codes: np.ndarray, categories: Sequence[str]) -> pa.DictionaryArray:
+    """The text column ``categories[codes]``, dictionary-encoded (:func:`arrow_array`'s
+    way: without pandas); it reads back as a :class:`pandas.Categorical`."""
+    import pyarrow as pa
+
+    data = [str(c).encode() for c in categories]
+    offsets = np.cumsum([0, *map(len, data)], dtype=np.int32)
+    buffers = [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(data))]
+    words = pa.Array.from_buffers(pa.string(), len(data), buffers)
+    return pa.DictionaryArray.from_arrays(arrow_array(codes.astype(np.int32)), words)
+
+
+def as_table(part: Mapping[str, Any] | pa.Table) -> pa.Table:
+    """``part`` as a :class:`pyarrow.Table`: a table as it is; named columns (pyarrow
+    arrays, or numpy columns turned by :func:`arrow_array`) in their order."""
+    import pyarrow as pa
+
+    if isinstance(part, pa.Table):
+        return part
+    columns = [c if isinstance(c, pa.Array) else arrow_array(c) for c in part.values()]
+    return pa.Table.from_arrays(columns, names=list(part))
+
+
 class SeriesWriter:
-    """Append data frames of the same columns to a Parquet file, in row groups of at least
-    :data:`ROW_GROUP` rows; :meth:`close` writes what is pending and ends the file.
+    """Append parts of the same columns (:func:`as_table`: tables or named columns) to a
+    Parquet file, in row groups of at least :data:`ROW_GROUP` rows; :meth:`close` writes
+    what is pending and ends the file.
 
     Parameters
     ----------
@@ -48,24 +94,24 @@ class SeriesWriter:
         self._rows = 0
         self._writer: Any = None
 
-    def write(self, frame: Any) -> None:
-        """Append the rows of ``frame``."""
-        self._pending.append(frame)
-        self._rows += len(frame)
+    def write(self, part: Mapping[str, Any] | pa.Table) -> None:
+        """Append the rows of ``part``."""
+        table = as_table(part)
+        self._pending.append(table)
+        self._rows += table.num_rows
         if self._rows >= ROW_GROUP:
             self._flush()
 
     def _flush(self) -> None:
         if not self._pending:
             return
-        import pandas as pd
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        frame = pd.concat(self._pending, ignore_index=True)
-        table = pa.Table.from_pandas(frame, preserve_index=False)
+        table = pa.concat_tables(self._pending)
         if self._writer is None:
-            self._writer = pq.ParquetWriter(self.path, table.schema, **parquet_options(frame))
+            options = parquet_options(table.schema)
+            self._writer = pq.ParquetWriter(self.path, table.schema, **options)
         self._writer.write_table(table)
         self._pending, self._rows = [], 0
 

@@ -29,7 +29,6 @@ from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
-import pandas as pd
 
 from quadmpc._threads import one_blas_thread
 from quadmpc._validate import as_array, integer_multiple, positive
@@ -167,7 +166,7 @@ class _Log:
         if self.writer is not None and pick.size:
             logged = {name: rows[name][pick].astype(arr.dtype) for name, arr in self.arrays.items()}
             logged["t"] = (k0 + pick) * self.dt
-            self.writer.write(pd.DataFrame(series_columns(logged)))
+            self.writer.write(series_columns(logged))
         kept = pick[(self.logged + np.arange(pick.size)) % self.keep == 0]
         if last and pick.size and (kept.size == 0 or kept[-1] != pick[-1]):
             kept = np.append(kept, pick[-1])
