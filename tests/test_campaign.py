@@ -597,6 +597,22 @@ def test_a_worker_builds_anew_for_another_design_another_thread_or_after_a_failu
     assert _kept(sc) is not kept  # the failed run's controller is not flown again
 
 
+def test_a_serial_campaign_lets_go_of_its_last_controller(tiny, tmp_path):
+    # the calling thread keeps nothing of the campaign once it has run (a few MB)
+    kept: list[object] = []
+    real = cmp._controller
+
+    def spy(sc, design):
+        kept.append(real(sc, design))
+        return kept[-1]
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(cmp, "_controller", spy)
+        cmp.run_campaign(tiny, tmp_path, executor="serial")
+    assert len(kept) == 4 and len({id(c) for c in kept}) == 2  # kept from seed to seed
+    assert vars(cmp._BUILT) == {}
+
+
 def test_a_worker_validates_only_what_differs_from_its_last_run_but_the_seed():
     from quadmpc.io.scenario import scenario_from_dict
 

@@ -128,6 +128,27 @@ def test_save_figures_writes_png_and_pdf(runs, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["positions.pdf", "positions.png"]
 
 
+def test_figures_are_compressed_at_their_own_level_leaving_the_users_settings(
+    runs, tmp_path, monkeypatch
+):
+    import matplotlib
+    from PIL import Image
+
+    from quadmpc.io import files
+
+    fig = plot_positions(runs["eso"])
+    sizes = {}
+    with matplotlib.rc_context({"pdf.compression": 9}):
+        for level in (0, 3):
+            monkeypatch.setattr(files, "FIGURE_COMPRESSION", level)
+            png, pdf = save_figures({"positions": fig}, tmp_path / str(level))
+            sizes[level] = (png.stat().st_size, pdf.stat().st_size)
+            with Image.open(png) as image:
+                assert image.size == (1125, 975)  # 7.5 x 6.5 in at 150 dpi
+        assert matplotlib.rcParams["pdf.compression"] == 9
+    assert sizes[0][0] > 2 * sizes[3][0] and sizes[0][1] > 2 * sizes[3][1]
+
+
 def test_importing_plots_leaves_pyplot_and_the_backend_alone():
     # Read the raw rcParams entry: matplotlib.get_backend() itself imports pyplot.
     code = (

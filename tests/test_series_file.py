@@ -122,9 +122,9 @@ def test_a_flight_that_raises_still_closes_its_file(monkeypatch, tmp_path):
     assert 0 < len(frame) < 301 and frame["t"].iloc[0] == 0.0
 
 
-@pytest.mark.parametrize("max_rows", [1000, 97, 3001, 10**6])
+@pytest.mark.parametrize("max_rows", [1000, 97, 3001, 10**6, 7])
 def test_a_saved_flight_read_every_kth_row_for_drawing(tmp_path, monkeypatch, max_rows):
-    monkeypatch.setattr("quadmpc.io.files.READ_BATCH", 500)  # the stride crosses batches
+    monkeypatch.setattr("quadmpc.io.files.READ_BATCH", 50)  # the stride crosses batches
     sc = _scenario(duration=3.0, log={"rate": "plant"})
     save_result(simulate_scenario(sc), tmp_path)
     whole = load_result(tmp_path)
@@ -137,6 +137,14 @@ def test_a_saved_flight_read_every_kth_row_for_drawing(tmp_path, monkeypatch, ma
     assert drawn.metrics == whole.metrics
     if every == 1:
         pd.testing.assert_frame_equal(drawn.to_pandas(), whole.to_pandas())
+    # each loop's solves stride by themselves, as thinning the whole run strides them
+    assert sum(len(log["t"]) for log in whole.loops.values()) > 50  # across batches
+    thinned = whole.thinned(max_rows).loops
+    assert drawn.loops.keys() == thinned.keys()
+    for loop, log in thinned.items():
+        assert len(log["t"]) <= max_rows
+        for key, column in log.items():
+            np.testing.assert_array_equal(drawn.loops[loop][key], column, f"{loop}.{key}")
 
 
 def test_an_ladrc_experiment_is_read_whole_whatever_max_rows(tmp_path):

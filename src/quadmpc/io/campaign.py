@@ -844,7 +844,10 @@ def _executor(
 ) -> Iterator[Execute]:
     """The chosen executor, started (serial when nothing is left to run)."""
     if kind == "serial" or n_runs == 0:
-        yield _serial
+        try:
+            yield _serial
+        finally:  # this thread lets go of its last run's scenario and controller
+            _BUILT.__dict__.clear()
     elif kind == "local":
         with _local(min(workers or os.cpu_count() or 1, n_runs)) as execute:
             yield execute

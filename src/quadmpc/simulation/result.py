@@ -119,6 +119,10 @@ class SimResult:
     """
 
     kind: ClassVar[str] = "quadrotor"
+    #: The further tables whose rows stride by group when a saved run is read for drawing
+    #: (:func:`~quadmpc.io.load_result` with ``max_rows``): each loop's solves, as
+    #: :meth:`thinned` strides them.
+    strided_by: ClassVar[dict[str, str]] = {"loops": "loop"}
 
     name: str
     t: np.ndarray
