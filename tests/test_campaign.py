@@ -655,11 +655,19 @@ def test_runs_are_sent_in_batches_of_about_a_quarter_second(wall, largest):
         return done
 
     tasks = [(f"run-{i}", ({"seed": i}, [], None)) for i in range(200)]
-    got = list(cmp._bounded(tasks, submit, wait_first, window=4))
-    assert [run_id for run_id, _ in got] == [run_id for run_id, _ in tasks]  # each once
-    assert all(out["seed"] == int(run_id.split("-")[1]) for run_id, out in got)
-    assert sizes[0] == 1 and max(sizes) == largest == cmp._batch_size([wall])
-    assert peak[0] <= 4  # batches in flight
+    for runs in (None, len(tasks)):
+        sizes.clear()
+        got = list(cmp._bounded(tasks, submit, wait_first, window=4, runs=runs))
+        assert [run_id for run_id, _ in got] == [run_id for run_id, _ in tasks]  # each once
+        assert all(out["seed"] == int(run_id.split("-")[1]) for run_id, out in got)
+        assert sizes[0] == 1 and max(sizes) == largest == cmp._batch_size([wall])
+        assert peak[0] <= 4  # batches in flight
+        assert sum(sizes) == len(tasks)
+    # told how many runs come, the batches shrink to single runs at the end: each at most
+    # an eighth (2 x window) of the runs not yet sent
+    left = len(tasks) - np.cumsum([0, *sizes[:-1]])
+    assert all(size <= max(1, -(-n // 8)) for size, n in zip(sizes, left, strict=True))
+    assert sizes[-3:] == [1, 1, 1]
 
 
 def test_execute_runs_runs_a_batch_in_order():

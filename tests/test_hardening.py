@@ -543,7 +543,7 @@ def test_14_14_the_local_cluster_speaks_tls_and_serves_no_dashboard():
 
     from distributed import Client
 
-    with cmp._dask(1, None, None, None) as _:
+    with cmp._dask(1, None, None, None, 1) as _:
         from distributed import get_client
 
         client = get_client()

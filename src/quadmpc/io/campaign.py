@@ -645,13 +645,14 @@ def execute_runs(batch: Sequence[Task]) -> list[dict[str, Any]]:
     return [execute_run(*args) for args in batch]
 
 
-def _batch_size(walls: Sequence[float]) -> int:
+def _batch_size(walls: Sequence[float], share: int | None = None) -> int:
     """Runs per batch for runs that took ``walls`` seconds (the latest ones): about
-    :data:`BATCH_SECONDS` of them, one until a run has finished."""
+    :data:`BATCH_SECONDS` of them, one until a run has finished, and at most ``share``."""
     if not walls:
         return 1
     typical = sorted(walls)[len(walls) // 2]
-    return max(1, min(MAX_BATCH, int(BATCH_SECONDS / max(typical, 1e-6))))
+    size = max(1, min(MAX_BATCH, int(BATCH_SECONDS / max(typical, 1e-6))))
+    return size if share is None else max(1, min(size, share))
 
 
 def _bounded(
@@ -659,16 +660,21 @@ def _bounded(
     submit: Callable[[list[Task]], Any],
     wait_first: Callable[[list[Any]], Iterable[Any]],
     window: int,
+    runs: int | None = None,
 ) -> Iterator[tuple[str, dict[str, Any]]]:
     """Submit ``tasks`` in batches (:func:`_batch_size` of the latest runs' wall times),
     keeping at most ``window`` batches in flight; yield each run as its batch finishes.
 
     ``submit`` returns a future of the batch's outcomes (:func:`execute_runs`);
     ``wait_first`` blocks until one of the given futures is done and returns the done ones.
+    Given the number of ``runs`` the tasks hold, a batch is also at most a ``2·window``-th
+    of the runs not yet sent: the batches shrink towards the end, so that the last ones
+    are single runs and a worker waits at most about one run for another to finish.
     """
     pending: dict[Any, list[str]] = {}
     walls: list[float] = []  # of the latest runs
     tasks = iter(tasks)
+    left = runs
 
     def finished() -> Iterator[tuple[str, dict[str, Any]]]:
         for future in wait_first(list(pending)):
@@ -677,7 +683,12 @@ def _bounded(
                 yield run_id, outcome
         del walls[:-20]
 
-    while batch := list(itertools.islice(tasks, _batch_size(walls))):
+    def size() -> int:
+        return _batch_size(walls, None if left is None else -(-left // (2 * window)))
+
+    while batch := list(itertools.islice(tasks, size())):
+        if left is not None:
+            left -= len(batch)
         pending[submit([args for _, args in batch])] = [run_id for run_id, _ in batch]
         if len(pending) >= window:
             yield from finished()
@@ -686,7 +697,7 @@ def _bounded(
 
 
 @contextmanager
-def _local(workers: int) -> Iterator[Execute]:
+def _local(workers: int, runs: int) -> Iterator[Execute]:
     # the fork server runs already if the command line started it; interrupted or failed,
     # the pool stops its workers at once
     with _forkserver.worker_pool(workers) as submit:
@@ -697,6 +708,7 @@ def _local(workers: int) -> Iterator[Execute]:
                 lambda batch: submit(execute_runs, batch),
                 lambda fs: wait(fs, return_when=FIRST_COMPLETED).done,
                 2 * workers,
+                runs,
             )
 
         yield execute
@@ -781,7 +793,11 @@ def _probe(address: str, security: Any, timeout: float) -> None:
 
 @contextmanager
 def _dask(
-    workers: int | None, scheduler: str | None, tls: TLSFiles | None, dashboard: str | None
+    workers: int | None,
+    scheduler: str | None,
+    tls: TLSFiles | None,
+    dashboard: str | None,
+    runs: int,
 ) -> Iterator[Execute]:
     import dask
     from distributed import Client, LocalCluster, Security
@@ -825,7 +841,7 @@ def _dask(
 
         def execute(tasks: Iterable[tuple[str, Task]]) -> Iterator[tuple[str, dict[str, Any]]]:
             wait_first = lambda fs: dask_wait(fs, return_when="FIRST_COMPLETED").done  # noqa: E731
-            return _bounded(tasks, submit, wait_first, max(2, 2 * threads))
+            return _bounded(tasks, submit, wait_first, max(2, 2 * threads), runs)
 
         try:
             yield execute
@@ -849,10 +865,10 @@ def _executor(
         finally:  # this thread lets go of its last run's scenario and controller
             _BUILT.__dict__.clear()
     elif kind == "local":
-        with _local(min(workers or os.cpu_count() or 1, n_runs)) as execute:
+        with _local(min(workers or os.cpu_count() or 1, n_runs), n_runs) as execute:
             yield execute
     else:
-        with _dask(workers, scheduler, tls, dashboard) as execute:
+        with _dask(workers, scheduler, tls, dashboard, n_runs) as execute:
             yield execute
 
 
