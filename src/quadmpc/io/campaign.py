@@ -18,24 +18,24 @@ scenario and how to vary it::
 Overrides are applied in this order, later ones winning: the scenario file, ``duration``,
 ``set``, the caller's overrides (``--set``), the grid point, the variant, the seed.
 
-:func:`load_campaign` validates the campaign and every run's scenario before anything
-runs: each variant at each grid point once (its seeds change only the seed), at most
+:func:`load_campaign` validates the campaign and every run's scenario before anything runs:
+each variant at each grid point once (its seeds change only the seed), at most
 :data:`MAX_GROUPS` of them and :data:`MAX_RUNS` runs; two runs of the same scenario are
-refused. The :class:`Run` objects are made one at a time as they are needed, so a
-campaign of a million seeds is never held in memory. :func:`run_campaign` runs them on an executor —
+refused. The :class:`Run` objects are made one at a time as they are needed, so a campaign
+of a million seeds is never held in memory. :func:`run_campaign` runs them on an executor —
 ``serial``, ``local`` (processes on this machine) or ``dask`` (a ``dask.distributed``
 cluster) — which receives each run's resolved scenario as plain data and returns a small
 plain dict (termination, message, wall time, the chosen metrics); short runs go in batches
-of about :data:`BATCH_SECONDS`. Each finished run is written as soon as it is back,
-atomically, with a checksum of its content, to ``<out>/results/<id>.json``;
-a rerun into the same folder skips the runs already there (a run recorded as ``error`` only
-with ``retry_errors``), so a campaign can be interrupted and resumed without losing or
-duplicating runs; a damaged record (or, with ``save_runs``, a damaged run folder) is
-reported and its run done again. At the end, and
-on an interruption with the runs done so far, ``results.parquet``, ``results.csv`` (one row
-per run), ``summary.csv`` (per group, mean/std/min/max of each numeric metric over the
-seeds) and ``outcomes.csv`` (per group, how many runs ended how: the success table) are
-rebuilt from the result files, next to ``campaign.yaml`` (the resolved campaign).
+of about :data:`BATCH_SECONDS`, smaller towards the end (:func:`_bounded`). Each finished
+run is written as soon as it is back, atomically, with a checksum of its content, to
+``<out>/results/<id>.json``; a rerun into the same folder skips the runs already there (a
+run recorded as ``error`` only with ``retry_errors``), so a campaign can be interrupted and
+resumed without losing or duplicating runs; a damaged record (or, with ``save_runs``, a
+damaged run folder) is reported and its run done again. At the end, and on an interruption
+with the runs done so far, ``results.parquet``, ``results.csv`` (one row per run),
+``summary.csv`` (per group, mean/std/min/max of each numeric metric over the seeds) and
+``outcomes.csv`` (per group, how many runs ended how: the success table) are rebuilt from
+the result files, next to ``campaign.yaml`` (the resolved campaign).
 
 A run's id is its readable label, its seed and a hash of its fully resolved scenario
 (``eso-N-20-s3-1f2e3d4c5b``): the same run gets the same id in every session, and a changed
