@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 import quadmpc
 from quadmpc.model import DISTURBANCE_NAMES, INPUT_NAMES, STATE_NAMES
-from quadmpc.simulation.metrics import PlantRateMetrics
+from quadmpc.simulation.metrics import PlantRateMetrics, median_p95
 
 _N = 240
 _SCENARIO = quadmpc.load_scenario("thesis-fig-4.13")
@@ -107,3 +107,20 @@ def test_a_chunk_in_float32_or_strided_is_folded_as_float64():
     assert other.metrics()["rmse_x"] == plain.metrics()["rmse_x"]
     got, want = other.metrics(), plain.metrics()
     assert got["disturbance_rmse_az"] == pytest.approx(want["disturbance_rmse_az"], rel=1e-6)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    values=st.lists(
+        st.floats(0.0, 1e6, allow_nan=False) | st.sampled_from([0.0, 1.0, 2.5]),
+        min_size=1,
+        max_size=300,
+    )
+)
+def test_the_median_and_p95_of_one_sort_are_numpys(values):
+    # solve times: repeated values, single ones, any order
+    a = np.array(values)
+    median, p95 = median_p95(a)
+    np.testing.assert_allclose(median, np.median(a), rtol=1e-14, atol=0)
+    np.testing.assert_allclose(p95, np.percentile(a, 95), rtol=1e-14, atol=0)
+    assert np.array_equal(a, np.array(values))  # the input is not sorted in place

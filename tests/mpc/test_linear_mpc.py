@@ -217,6 +217,30 @@ def test_rate_bound_uses_previous_input_and_reset_forgets_it(loops):
     assert mpc.solve(loop.x0, loop.r).u0[0] == pytest.approx(first.u0[0], abs=1e-12)
 
 
+def test_reset_rebuilds_the_solver_only_once_it_has_solved(loops):
+    # a loop whose solves all took the unconstrained fast path keeps its solver workspace
+    # through a reset (rebuilding it is most of a reset); one that solved a QP gets a new
+    # one, and then gives exactly what a new controller gives
+    loop = loops["pitch"]
+    r = np.atleast_1d(np.asarray(loop.r, float))
+    mpc = LinearMPC(**loop.kwargs())
+    x_s, _ = mpc.steady_state(r, None)
+    for dx in (0.0, 0.01, -0.01):  # near the target: nothing active
+        mpc.step(x_s + dx, r)
+        assert mpc._unconstrained and mpc.iterations == 0
+    backend = mpc._backend
+    mpc.reset()
+    assert mpc._backend is backend
+    states = [np.zeros(2), x_s + 0.01, np.array([0.3, -0.2]), np.zeros(2)]
+    first = [mpc.step(x, r).copy() for x in states]  # the first from rest: a QP (6 iterations)
+    mpc.reset()
+    assert mpc._backend is not backend
+    fresh = LinearMPC(**loop.kwargs())
+    for x, u in zip(states, first, strict=True):
+        np.testing.assert_array_equal(mpc.step(x, r), fresh.step(x, r))
+        np.testing.assert_array_equal(fresh.plan[0], u)
+
+
 # ------------------------------------------------------------------ soft / hard start outside
 def test_soft_state_bounds_started_outside(loops):
     loop = loops["pitch"]

@@ -635,7 +635,8 @@ class LinearMPC:
             of :attr:`plan`, valid until the next call. The outcome is in :attr:`plan`,
             :attr:`status`, :attr:`fallback`, :attr:`iterations` and :attr:`slack_max`.
         """
-        self._backend_used = True  # its warm start changes from here on
+        used = self._backend_used
+        self._backend_used = True  # its warm start may change from here on
         if u_prev is None:
             u_prev = self._u_last
         k = 1 - self._cur
@@ -644,6 +645,8 @@ class LinearMPC:
             x, r, d, prev, u_prev is not None, self._map_of(r, d).Gt, k,
             *self._buffers, False,
         )  # fmt: skip
+        if code == _kernel.FAST:  # the solver was not called: a reset need not rebuild it
+            self._backend_used = used
         if code <= _kernel.QP_OPTIMAL:
             return self._accept(k, SolveStatus.OPTIMAL, None, count, slack_max, code)
         if code == _kernel.PREPARED:

@@ -388,6 +388,19 @@ def _accumulate(
     totals[0], totals[1], totals[2], totals[3] = rotor_violation, effort_sq, tilt_cos, clipped
 
 
+_MEDIAN_P95 = np.array([0.5, 0.95])
+
+
+def median_p95(values: np.ndarray) -> tuple[float, float]:
+    """The median and the 95th percentile of the finite ``values`` (at least one), as
+    :func:`numpy.median` and :func:`numpy.percentile` give them (linear interpolation
+    between order statistics), from one sort: those two take about 70 µs each, which made
+    the solve-time figures most of a short run's metrics."""
+    ordered = np.sort(values)
+    median, p95 = np.interp(_MEDIAN_P95 * (ordered.size - 1), np.arange(ordered.size), ordered)
+    return float(median), float(p95)
+
+
 def _tick_solve_times(loops: dict[str, dict[str, np.ndarray]]) -> dict[str, float]:
     """``solve_us_median`` and ``solve_us_p95`` of the per-tick sums (module docstring)."""
     t = np.concatenate([log["t"] for log in loops.values()]) if loops else np.empty(0)
@@ -395,11 +408,8 @@ def _tick_solve_times(loops: dict[str, dict[str, np.ndarray]]) -> dict[str, floa
         return {}
     st = np.concatenate([log["solve_time"] for log in loops.values()]) * 1e6
     _, tick = np.unique(t, return_inverse=True)
-    per_tick = np.bincount(tick, weights=st)
-    return {
-        "solve_us_median": float(np.median(per_tick)),
-        "solve_us_p95": float(np.percentile(per_tick, 95)),
-    }
+    median, p95 = median_p95(np.bincount(tick, weights=st))
+    return {"solve_us_median": median, "solve_us_p95": p95}
 
 
 def compute_metrics(result: SimResult) -> dict[str, Any]:
@@ -433,8 +443,7 @@ def compute_metrics(result: SimResult) -> dict[str, Any]:
         m[f"solves_{loop}"] = int(st.size)
         m[f"fallbacks_{loop}"] = int(np.count_nonzero(log["fallback"] != ""))
         if st.size:
-            m[f"solve_us_median_{loop}"] = float(np.median(st))
-            m[f"solve_us_p95_{loop}"] = float(np.percentile(st, 95))
+            m[f"solve_us_median_{loop}"], m[f"solve_us_p95_{loop}"] = median_p95(st)
             m[f"solve_us_max_{loop}"] = float(np.max(st))
             m[f"slack_max_{loop}"] = float(np.max(log["slack"]))
     m["fallbacks_total"] = int(sum(m[f"fallbacks_{loop}"] for loop in result.loops))
