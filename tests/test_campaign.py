@@ -11,6 +11,8 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from quadmpc import cli
@@ -676,3 +678,21 @@ def test_execute_runs_runs_a_batch_in_order():
     single = [cmp.execute_run({**data, "seed": s}, ["rmse_*"]) for s in (3, 1, 2)]
     assert [o["metrics"] for o in outs] == [o["metrics"] for o in single]
     assert all(o["termination"] == "completed" for o in outs)
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    names=st.lists(st.text("abxyz_01*?[]!", min_size=1, max_size=8), max_size=12, unique=True),
+    patterns=st.lists(st.text("abxyz_01*?[]!", max_size=6), max_size=4),
+)
+def test_metrics_are_selected_as_fnmatch_selects_them(names, patterns):
+    import fnmatch
+
+    metrics = {name: i for i, name in enumerate([*names, "termination", "scenario"])}
+    got = cmp.select_metrics(metrics, patterns)
+    want = [
+        n
+        for n in names
+        if n not in ("termination", "scenario") and any(fnmatch.fnmatch(n, p) for p in patterns)
+    ]
+    assert list(got) == want and all(got[n] == metrics[n] for n in want)
