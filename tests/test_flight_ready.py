@@ -6,8 +6,11 @@ constant, drag modelled once, an envelope that says when a run has left it.
 
 import math
 
+import hypothesis.extra.numpy as hnp
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import quadmpc
 from quadmpc.errors import ParameterError
@@ -41,6 +44,10 @@ def test_the_envelope_names_its_reason():
     away = x.copy()
     away[2] = 1001.0
     assert "beyond 1000 m from the origin" in env.check(away, 5.0, away[:3], limit)
+    both = far.copy()
+    both[7] = math.radians(61.0)
+    assert "from the reference" in env.check(both, 6.0, ref, limit)  # the first reason
+    assert env.check(np.full(12, np.nan), 7.0, ref, limit) is None  # the plant reports it
     with pytest.raises(ParameterError, match="max_tilt"):
         Envelope(max_tilt=0.0)
 
@@ -132,3 +139,24 @@ def test_the_noisy_fig_4_13_circle(estimator):
     ]
     assert np.mean(rmse) <= 0.08, rmse
     assert max(rmse) <= 0.10, rmse
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    x=hnp.arrays(np.float64, 12, elements=st.floats(-20.0, 20.0)),
+    ref=hnp.arrays(np.float64, 3, elements=st.floats(-20.0, 20.0)),
+    limit=st.floats(0.1, 30.0),
+)
+def test_the_envelope_is_left_exactly_where_its_limits_say(x, ref, limit):
+    # the compiled check against the limits written out with Python's math
+    env = Envelope(max_tilt=1.0, max_rate=12.0, max_distance=25.0)
+    outside = (
+        math.dist(x[:3], ref) > limit
+        or math.hypot(*x[:3]) > env.max_distance
+        or max(abs(x[6]), abs(x[7])) > env.max_tilt
+        or max(abs(x[9]), abs(x[10]), abs(x[11])) > env.max_rate
+    )
+    reason = env.check(x, 1.0, ref, limit)
+    assert (reason is not None) == outside
+    if reason is not None:
+        assert reason.startswith("diverged at t = 1.000 s")

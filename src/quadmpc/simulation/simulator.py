@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
+import numba
 import numpy as np
 
 from quadmpc._threads import one_blas_thread
@@ -86,33 +87,50 @@ class Envelope:
         return self.max_error if self.max_error is not None else max(1.0, 10 * params.arm_length)
 
     def check(self, x: np.ndarray, t: float, ref: np.ndarray, error_limit: float) -> str | None:
-        """Why the state ``x`` at time ``t`` (reference position ``ref``) is outside the
-        envelope, or None."""
-        px, py, pz, _, _, _, roll, pitch, _, p, q, r = x.tolist()
-        rx, ry, rz = ref[0], ref[1], ref[2]
-        error = math.hypot(px - rx, py - ry, pz - rz)
-        rate = max(abs(p), abs(q), abs(r))
-        if not (
-            error > error_limit
-            or math.hypot(px, py, pz) > self.max_distance
-            or max(abs(roll), abs(pitch)) > self.max_tilt
-            or rate > self.max_rate
-        ):  # also false for NaN: the plant reports a non-finite state itself
+        """Why the state ``x`` (float64, shape (12,)) at time ``t`` (reference position
+        ``ref``, float64, shape (3,)) is outside the envelope, or None."""
+        limits = (error_limit, self.max_distance, self.max_tilt, self.max_rate)
+        reason = _outside(x, ref, *limits)  # compiled: the check runs at every tick
+        if reason == _INSIDE:
             return None
+        px, py, pz, _, _, _, roll, pitch, _, p, q, r = x.tolist()
         where = f"at t = {t:.3f} s: position {np.round(x[0:3], 2).tolist()} m"
-        if error > error_limit:
+        if reason == _OFF_REFERENCE:
+            error = math.dist((px, py, pz), (float(ref[0]), float(ref[1]), float(ref[2])))
             return f"diverged {where}, {error:.3g} m from the reference (limit {error_limit:.3g})"
-        if math.hypot(px, py, pz) > self.max_distance:
+        if reason == _TOO_FAR:
             return f"diverged {where}, beyond {self.max_distance:g} m from the origin"
-        if max(abs(roll), abs(pitch)) > self.max_tilt:
+        if reason == _TILTED:
             return (
                 f"diverged {where}: roll {math.degrees(roll):.1f}°, pitch "
                 f"{math.degrees(pitch):.1f}° beyond {math.degrees(self.max_tilt):.3g}°"
             )
+        rate = max(abs(p), abs(q), abs(r))
         return (
             f"diverged {where}: body rate {math.degrees(rate):.0f}°/s beyond "
             f"{math.degrees(self.max_rate):.0f}°/s"
         )
+
+
+# What :func:`_outside` finds, in the order it checks.
+_INSIDE, _OFF_REFERENCE, _TOO_FAR, _TILTED, _SPINNING = range(5)
+
+
+@numba.njit(cache=True)
+def _outside(x, ref, error_limit, max_distance, max_tilt, max_rate):  # pragma: no cover - compiled
+    """Which limit of :class:`Envelope` the state ``x`` exceeds first (reference position
+    ``ref``): the tracking error, the distance from the origin, the tilt, the body rate; or
+    ``_INSIDE``, also for NaN (the plant reports a non-finite state itself)."""
+    ex, ey, ez = x[0] - ref[0], x[1] - ref[1], x[2] - ref[2]
+    if math.sqrt(ex * ex + ey * ey + ez * ez) > error_limit:
+        return _OFF_REFERENCE
+    if math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]) > max_distance:
+        return _TOO_FAR
+    if max(abs(x[6]), abs(x[7])) > max_tilt:
+        return _TILTED
+    if max(abs(x[9]), abs(x[10]), abs(x[11])) > max_rate:
+        return _SPINNING
+    return _INSIDE
 
 
 def _steps(period: float, dt: float, name: str) -> int:
@@ -513,7 +531,11 @@ def _simulate(
                 termination = Termination.NON_FINITE
                 message = f"non-finite plant state at t = {(last + 1) * dt:.3f} s"
                 break
-            aim = ref_calls[j] if health.target is None else health.target
+            aim = (
+                ref_calls[j]
+                if health.target is None
+                else np.ascontiguousarray(health.target, dtype=np.float64)
+            )
             reason = envelope.check(x[last - base], last * dt, aim, error_limit)
             if reason is not None:
                 termination, message = Termination.DIVERGED, reason
