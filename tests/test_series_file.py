@@ -18,6 +18,7 @@ from hypothesis import given, settings
 
 import quadmpc.simulation.series as series
 import quadmpc.simulation.simulator as simulator
+from quadmpc.errors import ShapeError
 from quadmpc.io import load_result, load_scenario, save_result, simulate_scenario
 from quadmpc.result import Termination
 
@@ -147,6 +148,16 @@ def test_a_saved_flight_read_every_kth_row_for_drawing(tmp_path, monkeypatch, ma
             np.testing.assert_array_equal(drawn.loops[loop][key], column, f"{loop}.{key}")
 
 
+def test_a_saved_run_of_a_controller_without_loops_is_read_for_drawing(tmp_path):
+    # its loop table has no columns: nothing to stride loop by loop
+    from dataclasses import replace
+
+    result = simulate_scenario(_scenario(duration=0.5))
+    save_result(replace(result, loops={}, loop_info={}), tmp_path)
+    drawn = load_result(tmp_path, max_rows=100)
+    assert drawn.loops == {} and len(drawn.t) <= 100
+
+
 def test_an_ladrc_experiment_is_read_whole_whatever_max_rows(tmp_path):
     result = simulate_scenario(load_scenario("thesis-fig-4.3"))
     save_result(result, tmp_path)
@@ -171,15 +182,27 @@ def test_max_rows_must_be_a_positive_integer(tmp_path, bad):
     ),
     stride=st.integers(1, 3),
 )
-def test_a_numpy_column_becomes_the_array_pyarrow_makes_of_it(values, stride):
-    # built from its buffers (no pandas import) yet what pyarrow.array gives, NaN kept
+def test_a_numpy_column_becomes_the_array_pandas_would_give_pyarrow(values, stride):
+    # built from its buffers (no pandas import) yet the array of a data frame's column:
+    # NaN as null, as pandas writes it
     column = values[::stride]
     built = series.arrow_array(column)
-    expected = pa.array(column)
-    assert built.type == expected.type and built.null_count == 0
-    got, want = (a.to_numpy(zero_copy_only=False) for a in (built, expected))
-    assert got.dtype == want.dtype == column.dtype
-    np.testing.assert_array_equal(got, want)  # NaN where pyarrow has NaN
+    expected = pa.Table.from_pandas(pd.DataFrame({"c": column}), preserve_index=False)["c"]
+    expected = expected.combine_chunks()
+    assert built.type == expected.type
+    assert built.null_count == expected.null_count
+    assert built.is_null().to_pylist() == expected.is_null().to_pylist()
+    assert built.equals(expected)
+
+
+def test_other_columns_go_to_pyarrow_and_a_table_needs_columns():
+    swapped = np.array([1.5, 2.5]).astype(">f8")  # not this machine's byte order
+    assert series.arrow_array(swapped).to_pylist() == [1.5, 2.5]
+    assert series.arrow_array(np.array(["a", "b"], dtype=object)).to_pylist() == ["a", "b"]
+    with pytest.raises(ShapeError, match="one-dimensional"):
+        series.arrow_array(np.zeros((2, 2)))
+    frame = pd.DataFrame({"t": [0.0, 0.5], "ok": [True, False]})
+    assert series.as_table(frame).to_pydict() == {"t": [0.0, 0.5], "ok": [True, False]}
 
 
 @settings(max_examples=40, deadline=None)

@@ -128,8 +128,9 @@ class RunResult(Protocol):
         """Further tables by file stem (e.g. ``{"loops": DataFrame}``), possibly empty."""
 
     def table_parts(self) -> dict[str, Iterator[Any]]:
-        """:meth:`tables` as iterators of frames of the same columns (saved one row group
-        after another, never whole in memory)."""
+        """:meth:`tables` as iterators of parts of the same columns — pyarrow tables,
+        mappings of named columns or data frames — saved one row group after another,
+        never whole in memory."""
 
     def info(self) -> dict[str, Any]:
         """Plain data describing the run (parameters, loop layout) for :meth:`from_saved`."""

@@ -62,7 +62,6 @@ from quadmpc.simulation.series import SeriesWriter, parquet_options
 
 if TYPE_CHECKING:  # pandas is imported where a table is made or read: not by a flight
     import pandas as pd
-    import pyarrow as pa
 
 SCENARIO_FILE = "scenario.yaml"
 TIMESERIES_FILE = "timeseries.parquet"
@@ -168,9 +167,10 @@ def write_table(folder: Path, name: str, frame: pd.DataFrame) -> Path:
     return final
 
 
-def write_parts(folder: Path, name: str, parts: Iterable[Mapping[str, Any] | pa.Table]) -> Path:
-    """Write parts of the same columns (tables or named columns) as one Parquet file,
-    atomically, a part at a time (:class:`~quadmpc.simulation.series.SeriesWriter`)."""
+def write_parts(folder: Path, name: str, parts: Iterable[Any]) -> Path:
+    """Write parts of the same columns (pyarrow tables, named columns or data frames) as
+    one Parquet file, atomically, a part at a time
+    (:class:`~quadmpc.simulation.series.SeriesWriter`)."""
     final = inside(folder, name)
     with atomic_path(final) as tmp:
         writer = SeriesWriter(tmp)
@@ -551,7 +551,7 @@ def _read_table(path: Path, max_rows: int | None = None, by: str | None = None) 
     with pq.ParquetFile(path) as file:
         codes: np.ndarray | None = None  # each row's group (None: all rows one group)
         sizes = np.array([file.metadata.num_rows])
-        if by is not None:
+        if by is not None and by in file.schema_arrow.names:  # (a table of no loops has none)
             column = file.read(columns=[by]).column(by).to_numpy(zero_copy_only=False)
             _, codes, sizes = np.unique(column.astype(str), return_inverse=True, return_counts=True)
         every = np.maximum(1, -(-sizes // max_rows))

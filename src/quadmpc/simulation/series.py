@@ -16,6 +16,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from quadmpc.errors import ShapeError
+
 if TYPE_CHECKING:
     import pyarrow as pa
 
@@ -39,48 +41,69 @@ def parquet_options(schema: pa.Schema) -> dict[str, Any]:
 
 
 def arrow_array(values: Any) -> pa.Array:
-    """A numeric or boolean numpy column as a :class:`pyarrow.Array`, NaN kept as NaN.
+    """A numpy column (shape (n,)) as a :class:`pyarrow.Array`, NaN as null: the array
+    pandas would give pyarrow (:meth:`pyarrow.Table.from_pandas`).
 
-    Built from the column's buffers, not by :func:`pyarrow.array`, whose first call imports
-    pandas (half a second) to check whether ``values`` is a pandas object: a flight then
-    writes its files without pandas.
+    A boolean, integer or floating column (in the machine's byte order) is built from its
+    buffers, not by :func:`pyarrow.array`, whose first call imports pandas (half a second)
+    to check whether ``values`` is a pandas object: a flight then writes its files without
+    pandas. A contiguous column's memory is shared, not copied: it must not change before
+    the array is written. Any other column goes to :func:`pyarrow.array`.
     """
     import pyarrow as pa
 
     a = np.ascontiguousarray(values)
-    if a.dtype == np.bool_:
+    if a.ndim != 1:
+        raise ShapeError(f"a column must be one-dimensional, got shape {a.shape}")
+    if a.dtype.kind not in "biuf":
+        return pa.array(a, from_pandas=True)
+    if not a.dtype.isnative:
+        a = a.astype(a.dtype.newbyteorder("="))
+    if a.dtype.kind == "b":
         bits = np.packbits(a, bitorder="little")
         return pa.Array.from_buffers(pa.bool_(), a.size, [None, pa.py_buffer(bits)])
-    return pa.Array.from_buffers(pa.from_numpy_dtype(a.dtype), a.size, [None, pa.py_buffer(a)])
+    valid, nulls = None, 0
+    if a.dtype.kind == "f":
+        missing = np.isnan(a)
+        nulls = int(np.count_nonzero(missing))
+        if nulls:
+            valid = pa.py_buffer(np.packbits(~missing, bitorder="little"))
+    kind = pa.from_numpy_dtype(a.dtype)
+    return pa.Array.from_buffers(kind, a.size, [valid, pa.py_buffer(a)], null_count=nulls)
 
 
 def arrow_categories(codes: np.ndarray, categories: Sequence[str]) -> pa.DictionaryArray:
     """The text column ``categories[codes]``, dictionary-encoded (:func:`arrow_array`'s
-    way: without pandas); it reads back as a :class:`pandas.Categorical`."""
+    way: without pandas) with the smallest codes that hold them, as a
+    :class:`pandas.Categorical` is written; it reads back as one."""
     import pyarrow as pa
 
     data = [str(c).encode() for c in categories]
     offsets = np.cumsum([0, *map(len, data)], dtype=np.int32)
     buffers = [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(data))]
     words = pa.Array.from_buffers(pa.string(), len(data), buffers)
-    return pa.DictionaryArray.from_arrays(arrow_array(codes.astype(np.int32)), words)
+    width = next(t for t in (np.int8, np.int16, np.int32) if len(data) <= np.iinfo(t).max)
+    return pa.DictionaryArray.from_arrays(arrow_array(codes.astype(width)), words)
 
 
-def as_table(part: Mapping[str, Any] | pa.Table) -> pa.Table:
+def as_table(part: Any) -> pa.Table:
     """``part`` as a :class:`pyarrow.Table`: a table as it is; named columns (pyarrow
-    arrays, or numpy columns turned by :func:`arrow_array`) in their order."""
+    arrays, or numpy columns turned by :func:`arrow_array`) in their order; a
+    :class:`pandas.DataFrame` by :meth:`pyarrow.Table.from_pandas` (without its index)."""
     import pyarrow as pa
 
     if isinstance(part, pa.Table):
         return part
+    if not isinstance(part, Mapping):  # a data frame
+        return pa.Table.from_pandas(part, preserve_index=False)
     columns = [c if isinstance(c, pa.Array) else arrow_array(c) for c in part.values()]
     return pa.Table.from_arrays(columns, names=list(part))
 
 
 class SeriesWriter:
-    """Append parts of the same columns (:func:`as_table`: tables or named columns) to a
-    Parquet file, in row groups of at least :data:`ROW_GROUP` rows; :meth:`close` writes
-    what is pending and ends the file.
+    """Append parts of the same columns (:func:`as_table`: tables, named columns or data
+    frames) to a Parquet file, in row groups of at least :data:`ROW_GROUP` rows;
+    :meth:`close` writes what is pending and ends the file.
 
     Parameters
     ----------
@@ -94,7 +117,7 @@ class SeriesWriter:
         self._rows = 0
         self._writer: Any = None
 
-    def write(self, part: Mapping[str, Any] | pa.Table) -> None:
+    def write(self, part: Any) -> None:
         """Append the rows of ``part``."""
         table = as_table(part)
         self._pending.append(table)

@@ -35,7 +35,7 @@ from quadmpc._threads import one_blas_thread
 from quadmpc._validate import as_array, integer_multiple, positive
 from quadmpc.control import Controller
 from quadmpc.control.base import NOMINAL
-from quadmpc.errors import ParameterError
+from quadmpc.errors import ParameterError, ShapeError
 from quadmpc.model import QuadParams, Quadrotor
 from quadmpc.references import PathLike, ReferenceLike
 from quadmpc.result import Termination
@@ -89,6 +89,8 @@ class Envelope:
     def check(self, x: np.ndarray, t: float, ref: np.ndarray, error_limit: float) -> str | None:
         """Why the state ``x`` (float64, shape (12,)) at time ``t`` (reference position
         ``ref``, float64, shape (3,)) is outside the envelope, or None."""
+        if x.shape != (12,) or ref.shape != (3,):  # the compiled check reads them unchecked
+            raise ShapeError(f"x: expected shape (12,), ref (3,); got {x.shape}, {ref.shape}")
         limits = (error_limit, self.max_distance, self.max_tilt, self.max_rate)
         reason = _outside(x, ref, *limits)  # compiled: the check runs at every tick
         if reason == _INSIDE:
