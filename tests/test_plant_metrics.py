@@ -124,3 +124,44 @@ def test_the_median_and_p95_of_one_sort_are_numpys(values):
     np.testing.assert_allclose(median, np.median(a), rtol=1e-14, atol=0)
     np.testing.assert_allclose(p95, np.percentile(a, 95), rtol=1e-14, atol=0)
     assert np.array_equal(a, np.array(values))  # the input is not sorted in place
+
+
+def _whole_tick_sums(loops):
+    """The per-tick solve-time sums of every loop, joined whole (the definition)."""
+    t = np.concatenate([log["t"] for log in loops.values()])
+    st = np.concatenate([log["solve_time"] for log in loops.values()]) * 1e6
+    _, tick = np.unique(t, return_inverse=True)
+    return median_p95(np.bincount(tick, weights=st))
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    periods=st.lists(st.integers(1, 6), min_size=1, max_size=5),
+    ticks=st.integers(0, 80),
+    window=st.integers(1, 9),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_tick_solve_times_in_windows_are_those_of_the_whole_logs(periods, ticks, window, seed):
+    """Summed a window of ticks at a time, the per-tick solve times are the sums of the
+    whole logs joined, bit for bit, whatever the loops' periods and the window."""
+    from unittest import mock
+
+    from quadmpc.simulation import metrics
+
+    rng = np.random.default_rng(seed)
+    loops = {}
+    for i, period in enumerate(periods):
+        t = 0.01 * np.arange(0, ticks, period)
+        loops[f"l{i}"] = {"t": t, "solve_time": rng.uniform(1e-6, 1e-4, t.size)}
+    with mock.patch.object(metrics, "_TICK_WINDOW", window):
+        got = metrics._tick_solve_times(loops)
+    if not any(log["t"].size for log in loops.values()):
+        assert got == {}
+    else:
+        assert (got["solve_us_median"], got["solve_us_p95"]) == _whole_tick_sums(loops)
+
+
+def test_a_flights_tick_solve_times_are_those_of_the_whole_logs():
+    result = quadmpc.simulate_scenario(quadmpc.load_scenario("thesis-fig-4.13", {"duration": 3.0}))
+    m = result.metrics
+    assert (m["solve_us_median"], m["solve_us_p95"]) == _whole_tick_sums(result.loops)

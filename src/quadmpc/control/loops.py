@@ -210,17 +210,24 @@ class SolveOutcome(Protocol):
 
 
 class LoopLog:
-    """Per-solve record of one MPC loop in preallocated arrays, optionally bounded.
+    """Per-solve record of one MPC loop, in blocks that are never copied while it grows.
+
+    A log holds a few bytes per solve (about 50 for a single-input loop): the floats, and
+    the status and fallback texts as codes into a table of the texts met, so a long flight's
+    logs grow by that and nothing more (no doubling capacity, no copy when a block fills).
+    Each block is twice as large as the one before it, up to ``_LARGEST`` records.
 
     Parameters
     ----------
     n_ref, n_u : int
         Widths of the logged reference and input.
     limit : int or None
-        ``None`` keeps every record; ``0`` keeps none; ``n`` the latest ``n`` (a ring buffer).
+        ``None`` keeps every record; ``0`` keeps none; ``n`` the latest ``n`` (older blocks
+        are let go as new ones fill, so at most ``n`` plus a block are held).
     """
 
-    _CHUNK = 256
+    _FIRST = 256
+    _LARGEST = 8192
 
     def __init__(self, n_ref: int, n_u: int, limit: int | None = None) -> None:
         self._n_ref, self._n_u, self.limit = n_ref, n_u, limit
@@ -228,42 +235,49 @@ class LoopLog:
 
     def clear(self) -> None:
         """Forget every record."""
-        cap = 0 if self.limit == 0 else min(self._CHUNK, self.limit or self._CHUNK)
-        self._alloc(cap)
+        self._full: list[tuple[np.ndarray, ...]] = []  # filled blocks, oldest first
+        self._in_full = 0  # records in them
+        self._texts: dict[str, int] = {"": 0}  # a status or fallback text -> its code
+        self._start(0 if self.limit == 0 else self._FIRST)
         self._count = 0  # records written in total
 
-    def _alloc(self, cap: int) -> None:
+    def _start(self, cap: int) -> None:
+        """Begin a block of ``cap`` records."""
+        self._i = 0
         self._t = np.empty(cap)
         self._ref = np.empty((cap, self._n_ref))
         self._u = np.empty((cap, self._n_u))
-        self._status = np.empty(cap, dtype=object)
-        self._fallback = np.empty(cap, dtype=object)
+        self._status = np.empty(cap, dtype=np.int32)
+        self._fallback = np.empty(cap, dtype=np.int32)
         self._solve_time = np.empty(cap)
         self._iterations = np.empty(cap, dtype=int)
         self._slack = np.empty(cap)
 
-    def _grow(self) -> None:
-        # called on a full buffer below the limit: it has not wrapped, storage order is time
-        n = self._t.size
-        cap = n * 2 or self._CHUNK
-        if self.limit is not None:
-            cap = min(cap, self.limit)
-        old = self._columns()
-        self._alloc(cap)
-        for dst, src in zip(self._columns(), old, strict=True):
-            dst[:n] = src
-
-    def _columns(self) -> tuple[np.ndarray, ...]:
-        return (
-            self._t,
-            self._ref,
-            self._u,
-            self._status,
-            self._fallback,
-            self._solve_time,
-            self._iterations,
-            self._slack,
+    def _block(self, n: int) -> tuple[np.ndarray, ...]:
+        """The current block's first ``n`` records, as the internal column tuple."""
+        return tuple(
+            col[:n]
+            for col in (
+                self._t,
+                self._ref,
+                self._u,
+                self._status,
+                self._fallback,
+                self._solve_time,
+                self._iterations,
+                self._slack,
+            )
         )
+
+    def _next_block(self) -> None:
+        """Keep the filled current block, drop what the limit no longer keeps, begin the
+        next block."""
+        cap = self._t.size
+        self._full.append(self._block(cap))
+        self._in_full += cap
+        while self.limit is not None and self._in_full - self._full[0][0].size >= self.limit:
+            self._in_full -= self._full.pop(0)[0].size
+        self._start(min(2 * cap, self._LARGEST))
 
     def record(
         self,
@@ -274,50 +288,65 @@ class LoopLog:
         solve_time: float,
     ) -> None:
         """Append one solve of ``mpc`` (its outcome attributes after :meth:`LinearMPC.step`),
-        overwriting the oldest when the limit is reached."""
+        letting go of the oldest records the limit no longer keeps."""
+        self._count += 1
         if self.limit == 0:
-            self._count += 1
             return
-        cap = self._t.size
-        if self._count >= cap and (self.limit is None or cap < self.limit):
-            self._grow()
-            cap = self._t.size
-        i = self._count % cap
+        i = self._i
+        if i == self._t.size:
+            self._next_block()
+            i = 0
         self._t[i] = t
         self._ref[i] = ref
         self._u[i] = u0
         assert mpc.status is not None  # a solve's outcome
-        self._status[i] = mpc.status  # a StrEnum: its value once the log is read
-        self._fallback[i] = mpc.fallback or ""
+        texts = self._texts  # a text's code, a new one for a text not met before
+        self._status[i] = texts.setdefault(mpc.status, len(texts))  # a StrEnum: hashed as its value
+        self._fallback[i] = texts.setdefault(mpc.fallback or "", len(texts))
         self._solve_time[i] = solve_time
         self._iterations[i] = mpc.iterations
         self._slack[i] = mpc.slack_max
-        self._count += 1
+        self._i = i + 1
 
     @property
     def total(self) -> int:
-        """Solves recorded since the last :meth:`clear`, including any overwritten."""
+        """Solves recorded since the last :meth:`clear`, including any let go of."""
         return self._count
 
-    def arrays_raw(self) -> tuple[np.ndarray, ...]:
-        """The kept records in chronological order, as the internal column tuple: views
-        while the buffer has not wrapped (later records go after them, growing the buffer
-        copies it), copies otherwise."""
-        cap = self._t.size
-        if self._count <= cap:
-            return tuple(col[: self._count] for col in self._columns())
-        order = (np.arange(cap) + self._count) % cap
-        return tuple(col[order] for col in self._columns())
+    def _kept(self) -> tuple[np.ndarray, ...]:
+        """The kept records in chronological order, as the internal column tuple.
+
+        Views of the current block while it is the only one (later records go after them);
+        otherwise the blocks are joined a column at a time into one block that replaces
+        them, so that reading a log again copies nothing and a long log is never held twice.
+        """
+        if not self._full:
+            kept = self._block(self._i)
+        else:
+            columns = list(zip(*self._full, self._block(self._i), strict=True))
+            self._full, joined = [], []
+            for c, parts in enumerate(columns):
+                joined.append(np.concatenate(parts))
+                columns[c] = ()  # let go of this column's blocks before joining the next
+            kept = tuple(joined)
+            self._full, self._in_full = [kept], kept[0].size
+            self._start(self._t.size)
+        if self.limit is not None and kept[0].size > self.limit:
+            kept = tuple(col[kept[0].size - self.limit :] for col in kept)
+        return kept
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """The kept records as named arrays (chronological)."""
-        t, ref, u, status, fallback, solve_time, iterations, slack = self.arrays_raw()
+        """The kept records as named arrays (chronological); ``status`` and ``fallback`` are
+        arrays of ``str`` objects (one object per distinct text, shared by its solves)."""
+        t, ref, u, status, fallback, solve_time, iterations, slack = self._kept()
+        texts = np.empty(len(self._texts), dtype=object)
+        texts[:] = [str(text) for text in self._texts]
         return {
             "t": t,
             "ref": ref,
             "u": u,
-            "status": status.astype(str),
-            "fallback": fallback.astype(str),
+            "status": texts[status],
+            "fallback": texts[fallback],
             "solve_time": solve_time,
             "iterations": iterations,
             "slack": slack,

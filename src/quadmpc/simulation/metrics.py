@@ -402,14 +402,29 @@ def median_p95(values: np.ndarray) -> tuple[float, float]:
 
 
 def _tick_solve_times(loops: dict[str, dict[str, np.ndarray]]) -> dict[str, float]:
-    """``solve_us_median`` and ``solve_us_p95`` of the per-tick sums (module docstring)."""
-    t = np.concatenate([log["t"] for log in loops.values()]) if loops else np.empty(0)
-    if not t.size:
+    """``solve_us_median`` and ``solve_us_p95`` of the per-tick sums (module docstring).
+
+    The ticks are summed a window of ``_TICK_WINDOW`` ticks of the busiest loop at a time
+    (each loop's ``t`` increases, as logged), so a long flight's logs are never copied whole.
+    """
+    logs = [log for log in loops.values() if log["t"].size]
+    if not logs:
         return {}
-    st = np.concatenate([log["solve_time"] for log in loops.values()]) * 1e6
-    _, tick = np.unique(t, return_inverse=True)
-    median, p95 = median_p95(np.bincount(tick, weights=st))
+    busiest = max(logs, key=lambda log: log["t"].size)["t"]
+    sums, start = [], [0] * len(logs)
+    for edge in [*busiest[_TICK_WINDOW::_TICK_WINDOW], np.inf]:
+        stop = [int(np.searchsorted(log["t"], edge)) for log in logs]
+        t = np.concatenate([log["t"][a:b] for log, a, b in zip(logs, start, stop, strict=True)])
+        st = [log["solve_time"][a:b] * 1e6 for log, a, b in zip(logs, start, stop, strict=True)]
+        _, tick = np.unique(t, return_inverse=True)
+        sums.append(np.bincount(tick, weights=np.concatenate(st)))
+        start = stop
+    median, p95 = median_p95(np.concatenate(sums))
     return {"solve_us_median": median, "solve_us_p95": p95}
+
+
+#: Ticks of the busiest loop summed at a time by :func:`_tick_solve_times`.
+_TICK_WINDOW = 1 << 14
 
 
 def compute_metrics(result: SimResult) -> dict[str, Any]:

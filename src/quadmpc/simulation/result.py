@@ -32,6 +32,9 @@ FIGURE_STEMS = ("positions", "angles", "inputs", "disturbances", "trajectory")
 #: a few thousand pixels wide); the metrics use the whole run.
 FIGURE_POINTS = 20_000
 
+#: Most rows of a part of :meth:`SimResult.table_parts`.
+TABLE_PART_ROWS = 1 << 16
+
 
 def _groups(arrays: Mapping[str, Any]) -> tuple[_Group, ...]:
     """Column names, array, column prefix and units of each logged signal in ``arrays``
@@ -89,7 +92,8 @@ class SimResult:
         The trajectory reference.
     loops : dict
         Per control loop: arrays ``t``, ``ref``, ``u``, ``status``, ``fallback``,
-        ``solve_time``, ``iterations``, ``slack`` at that loop's ticks.
+        ``solve_time``, ``iterations``, ``slack`` at that loop's ticks (``status`` and
+        ``fallback`` hold ``str`` objects, ``""`` where no fallback was applied).
     loop_info : dict of LoopInfo
         Sample time, reference and input names and bounds of each loop.
     params : QuadParams
@@ -189,9 +193,9 @@ class SimResult:
 
     def table_parts(self) -> dict[str, Iterator[Any]]:
         """:meth:`tables` a loop at a time: :class:`pyarrow.Table` parts of the same
-        columns (each the whole table's, NaN where a column is another loop's), made as they
-        are read, so that a long flight's solve table is never whole in memory when it is
-        saved."""
+        columns (each the whole table's, NaN where a column is another loop's) of at most
+        ``TABLE_PART_ROWS`` rows, made as they are read, so that saving a long flight's solve
+        table holds a part of it at a time, whatever the flight's duration."""
         # the text columns dictionary-encoded, the same dictionary in every part: a small
         # code per row, not a string per row (a long flight has hundreds of thousands)
         loop_names = list(self.loops)
@@ -199,6 +203,11 @@ class SimResult:
             key: sorted({str(v) for log in self.loops.values() for v in np.unique(log[key])})
             for key in ("status", "fallback")
         }
+
+        def codes(values: list[str], text: np.ndarray) -> np.ndarray:
+            found, inverse = np.unique(text, return_inverse=True)
+            return np.searchsorted(values, [str(v) for v in found])[inverse]
+
         named = {
             loop: [(p, names) for p, names in (("ref_", info.outputs), ("u_", info.inputs))]
             for loop, info in self.loop_info.items()
@@ -212,17 +221,20 @@ class SimResult:
             if not self.loops:
                 yield as_table({})
             for loop, log in self.loops.items():
-                n = len(log["t"])
-                code = np.full(n, loop_names.index(loop))
-                cols: dict[str, Any] = {"loop": arrow_categories(code, loop_names)}
-                cols.update({key: log[key] for key in _LOOP_SCALARS})
-                for key, values in texts.items():
-                    text = np.asarray(log[key]).astype(str)
-                    cols[key] = arrow_categories(np.searchsorted(values, text), values)
-                for prefix, names in named[loop]:
-                    arr = np.reshape(log[prefix.rstrip("_")], (n, len(names)))
-                    cols.update({prefix + name: arr[:, i] for i, name in enumerate(names)})
-                yield as_table({c: cols.get(c, np.full(n, np.nan)) for c in columns})
+                total = len(log["t"])
+                for a in range(0, total or 1, TABLE_PART_ROWS):  # an empty log: one empty part
+                    rows = slice(a, min(a + TABLE_PART_ROWS, total))
+                    n = rows.stop - a
+                    cols = {
+                        "loop": arrow_categories(np.full(n, loop_names.index(loop)), loop_names)
+                    }
+                    cols.update({key: log[key][rows] for key in _LOOP_SCALARS})
+                    for key, values in texts.items():
+                        cols[key] = arrow_categories(codes(values, log[key][rows]), values)
+                    for prefix, names in named[loop]:
+                        arr = np.reshape(log[prefix.rstrip("_")][rows], (n, len(names)))
+                        cols.update({prefix + name: arr[:, i] for i, name in enumerate(names)})
+                    yield as_table({c: cols.get(c, np.full(n, np.nan)) for c in columns})
 
         return {"loops": parts()}
 
@@ -285,8 +297,8 @@ class SimResult:
             for loop in dict.fromkeys(frame["loop"]):
                 part = frame[frame["loop"] == loop]
                 log = {key: part[key].to_numpy() for key in _LOOP_SCALARS}
-                log["status"] = log["status"].astype(str)
-                log["fallback"] = log["fallback"].astype(str)
+                for key in ("status", "fallback"):  # str objects, as a flight's logs hold them
+                    log[key] = np.asarray(log[key], dtype=object)
                 li = loop_info[str(loop)]
                 log["ref"] = _stack(part, li.outputs, "ref_")
                 log["u"] = _stack(part, li.inputs, "u_")
