@@ -696,3 +696,28 @@ def test_metrics_are_selected_as_fnmatch_selects_them(names, patterns):
         if n not in ("termination", "scenario") and any(fnmatch.fnmatch(n, p) for p in patterns)
     ]
     assert list(got) == want and all(got[n] == metrics[n] for n in want)
+
+
+def test_a_run_sent_as_its_json_text_is_the_run_sent_as_data():
+    """A campaign sends each run's JSON text (the worker reads it); the outcome is that of
+    the same scenario sent as plain data."""
+    campaign = cmp.campaign_from_dict({**TINY, "seeds": [4], "variants": {}})
+    (run,) = campaign.runs()
+    as_text = cmp.execute_run(run.text, ["*"])
+    as_data = cmp.execute_run(run.scenario, ["*"])
+    assert as_text["termination"] == as_data["termination"] == "completed"
+    timed = ("time", "solve_us", "real_time")  # wall-clock measurements
+    deterministic = {k: v for k, v in as_data["metrics"].items() if not any(w in k for w in timed)}
+    assert deterministic and {k: as_text["metrics"][k] for k in deterministic} == deterministic
+
+
+def test_a_record_is_written_as_write_json_writes_it(tmp_path):
+    from quadmpc.io.files import jsonable, write_json
+
+    record = {"id": "r-1", "seed": 1, "metrics": {"rmse": np.float64(0.25), "bad": np.inf}}
+    cmp._write_record(tmp_path, record)
+    data = jsonable(record)
+    (tmp_path / "ref").mkdir()
+    write_json(tmp_path / "ref", "r-1.json", {**data, "checksum": cmp._checksum(data)})
+    assert (tmp_path / "r-1.json").read_bytes() == (tmp_path / "ref" / "r-1.json").read_bytes()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r-1.json", "ref"]

@@ -166,3 +166,22 @@ def test_only_a_durable_write_waits_for_the_disk(tmp_path, monkeypatch):
     assert len(synced) == 1
     assert (tmp_path / "b.json").read_text() == '{\n  "x": 2.0\n}\n'
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.json", "b.json"]
+
+
+def test_a_text_write_that_fails_leaves_the_old_file_and_nothing_else(tmp_path, monkeypatch):
+    import os
+
+    from quadmpc.io.files import write_text
+
+    synced = []
+    real = os.fsync
+    monkeypatch.setattr(os, "fsync", lambda fd: (synced.append(fd), real(fd)))
+    write_text(tmp_path, "a.txt", "ünïcode\n")
+    assert (tmp_path / "a.txt").read_text(encoding="utf-8") == "ünïcode\n" and len(synced) == 1
+    with pytest.raises(UnicodeEncodeError):
+        write_text(tmp_path, "a.txt", "half \ud800")  # a lone surrogate cannot be written
+    assert (tmp_path / "a.txt").read_text(encoding="utf-8") == "ünïcode\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt"]
+    with atomic_path(tmp_path / "b.bin") as tmp:  # written by path, synced by the descriptor
+        tmp.write_bytes(b"by path")
+    assert (tmp_path / "b.bin").read_bytes() == b"by path" and len(synced) == 2

@@ -89,7 +89,6 @@ from quadmpc.io.files import (
     save_result,
     verify_manifest,
     write_failure,
-    write_json,
     write_table,
     write_text,
 )
@@ -573,14 +572,16 @@ def _controller(sc: QuadrotorScenario, design: str) -> Any:
 
 
 def execute_run(
-    scenario: Mapping[str, Any], metrics: Sequence[str], save_dir: str | None = None
+    scenario: Mapping[str, Any] | str, metrics: Sequence[str], save_dir: str | None = None
 ) -> dict[str, Any]:
     """Run one resolved scenario; what every executor calls, in its own process or thread.
 
     Parameters
     ----------
     scenario
-        The resolved scenario as plain data (:attr:`Run.scenario`).
+        The resolved scenario as plain data (:attr:`Run.scenario`), or as its JSON text
+        (:attr:`Run.text`: what a campaign sends, read by the worker, not by the campaign's
+        own process).
     metrics
         Glob patterns of the metrics to return (:func:`select_metrics`).
     save_dir
@@ -595,7 +596,7 @@ def execute_run(
     start = time.perf_counter()
     sc = None
     try:
-        sc, design = _validated(scenario)
+        sc, design = _validated(json.loads(scenario) if isinstance(scenario, str) else scenario)
         result: SimResult | LadrcResult
         if isinstance(sc, QuadrotorScenario):
             try:
@@ -634,7 +635,7 @@ def execute_run(
 
 
 # -- executors -------------------------------------------------------------------------------
-Task = tuple[Mapping[str, Any], Sequence[str], str | None]
+Task = tuple[Mapping[str, Any] | str, Sequence[str], str | None]
 #: Runs the tasks as they come, a bounded number at a time, and yields (run id, outcome)
 #: pairs as the runs finish.
 Execute = Callable[[Iterable[tuple[str, Task]]], Iterator[tuple[str, dict[str, Any]]]]
@@ -994,7 +995,9 @@ def _write_record(folder: Path, record: Mapping[str, Any]) -> None:
     """Write a run's record with a checksum of its content. Not synced to disk: a record a
     power cut damaged fails its checksum on resume, and its run is done again."""
     data = jsonable(record)
-    write_json(folder, f"{record['id']}.json", {**data, "checksum": _checksum(data)}, durable=False)
+    record_data = {**data, "checksum": _checksum(data)}  # as write_json writes: jsonable once
+    text = json.dumps(record_data, indent=2, ensure_ascii=False, allow_nan=False)
+    write_text(folder, f"{record['id']}.json", text + "\n", durable=False)
 
 
 def _read_record(path: Path, run: Run) -> tuple[dict[str, Any] | None, str | None]:
@@ -1196,7 +1199,7 @@ def run_campaign(
             if run.id not in done:
                 flying[run.id] = run
                 save_dir = str(inside(out / RUNS_DIR, run.id)) if save else None
-                yield run.id, (run.scenario, campaign.spec.metrics, save_dir)
+                yield run.id, (run.text, campaign.spec.metrics, save_dir)
 
     total = len(campaign)
     with _executor(executor, workers, scheduler, total - len(done), tls, dashboard) as execute:

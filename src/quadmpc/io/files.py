@@ -104,23 +104,34 @@ def atomic_path(final: Path, *, durable: bool = True) -> Iterator[Path]:
     (``fsync``) before the rename, so that it survives a power cut; without it, for a file
     whose reader checks it (a campaign's checksummed records), a cut may leave it damaged.
     """
-    tmp = final.with_name(f".{final.name}.{secrets.token_hex(6)}.tmp")
-    os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))  # honours the umask
-    try:
+    with _replacing(final, durable) as (tmp, _):
         yield tmp
-        if durable:
-            with open(tmp, "rb") as fh:
-                os.fsync(fh.fileno())
+
+
+@contextmanager
+def _replacing(final: Path, durable: bool) -> Iterator[tuple[Path, int]]:
+    """:func:`atomic_path`'s temporary file, and a descriptor open on it for writing (closed
+    when the block ends; a file is created once, the slow part of a small write here)."""
+    tmp = final.with_name(f".{final.name}.{secrets.token_hex(6)}.tmp")
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)  # honours the umask
+    try:
+        try:
+            yield tmp, fd
+            if durable:
+                os.fsync(fd)  # the file's data, however the block wrote them
+        finally:
+            os.close(fd)
         os.replace(tmp, final)
-    finally:
+    except BaseException:
         tmp.unlink(missing_ok=True)
+        raise
 
 
 def write_text(folder: Path, name: str, text: str, *, durable: bool = True) -> Path:
     """Write ``text`` atomically to ``folder/name`` (``durable``: :func:`atomic_path`)."""
     final = inside(folder, name)
-    with atomic_path(final, durable=durable) as tmp:
-        tmp.write_text(text, encoding="utf-8")
+    with _replacing(final, durable) as (_, fd), open(fd, "wb", closefd=False) as fh:
+        fh.write(text.encode("utf-8"))
     return final
 
 
