@@ -147,3 +147,19 @@ def test_a_saved_run_reads_back_its_texts_as_a_flight_holds_them(tmp_path, limit
         for key in ("status", "fallback"):
             assert back.loops[loop][key].dtype == object == log[key].dtype
             assert back.loops[loop][key].tolist() == log[key].tolist()
+
+
+@pytest.mark.parametrize("limit", [1, 7, 20])
+def test_a_bounded_log_holds_at_most_twice_its_limit_and_two_blocks(limit):
+    log = _SmallBlocks(1, 1, limit)
+    held, unread = [], []
+    for k in range(500):
+        log.record(k, np.zeros(1), _Outcome("optimal", None, 0, 0.0), np.zeros(1), 0.0)
+        held.append(sum(block[0].size for block in log._full) + log._t.size)
+        if k < 97:
+            unread.append(held[-1])
+        elif k % 97 == 0:
+            log.arrays()  # joins the kept records into one block
+    assert max(unread) <= limit + 2 * _SmallBlocks._LARGEST
+    assert max(held) <= 2 * limit + 2 * _SmallBlocks._LARGEST
+    assert log.arrays()["t"].tolist() == list(range(500 - limit, 500))

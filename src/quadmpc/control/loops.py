@@ -212,7 +212,7 @@ class SolveOutcome(Protocol):
 class LoopLog:
     """Per-solve record of one MPC loop, in blocks that are never copied while it grows.
 
-    A log holds a few bytes per solve (about 50 for a single-input loop): the floats, and
+    A log holds a few bytes per solve (56 for a single-input loop): the floats, and
     the status and fallback texts as codes into a table of the texts met, so a long flight's
     logs grow by that and nothing more (no doubling capacity, no copy when a block fills).
     Each block is twice as large as the one before it, up to ``_LARGEST`` records.
@@ -223,7 +223,8 @@ class LoopLog:
         Widths of the logged reference and input.
     limit : int or None
         ``None`` keeps every record; ``0`` keeps none; ``n`` the latest ``n`` (older blocks
-        are let go as new ones fill, so at most ``n`` plus a block are held).
+        are let go as new ones fill: at most ``n`` plus two blocks are held, twice ``n`` plus
+        two blocks once the log has been read).
     """
 
     _FIRST = 256
@@ -317,13 +318,20 @@ class LoopLog:
         """The kept records in chronological order, as the internal column tuple.
 
         Views of the current block while it is the only one (later records go after them);
-        otherwise the blocks are joined a column at a time into one block that replaces
-        them, so that reading a log again copies nothing and a long log is never held twice.
+        otherwise the kept records of the blocks are joined a column at a time into one
+        block that replaces them, so that reading a log again copies nothing and a long log
+        is never held twice.
         """
         if not self._full:
             kept = self._block(self._i)
         else:
-            columns = list(zip(*self._full, self._block(self._i), strict=True))
+            blocks = [*self._full, self._block(self._i)]
+            skip = 0 if self.limit is None else max(0, self._in_full + self._i - self.limit)
+            while skip >= blocks[0][0].size:  # blocks older than the limit keeps
+                skip -= blocks.pop(0)[0].size
+            blocks[0] = tuple(col[skip:] for col in blocks[0])
+            columns = list(zip(*blocks, strict=True))
+            del blocks
             self._full, joined = [], []
             for c, parts in enumerate(columns):
                 joined.append(np.concatenate(parts))
