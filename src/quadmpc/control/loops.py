@@ -324,23 +324,23 @@ class LoopLog:
         """
         if not self._full:
             kept = self._block(self._i)
-        else:
-            blocks = [*self._full, self._block(self._i)]
-            skip = 0 if self.limit is None else max(0, self._in_full + self._i - self.limit)
-            while skip >= blocks[0][0].size:  # blocks older than the limit keeps
-                skip -= blocks.pop(0)[0].size
-            blocks[0] = tuple(col[skip:] for col in blocks[0])
-            columns = list(zip(*blocks, strict=True))
-            del blocks
-            self._full, joined = [], []
-            for c, parts in enumerate(columns):
-                joined.append(np.concatenate(parts))
-                columns[c] = ()  # let go of this column's blocks before joining the next
-            kept = tuple(joined)
-            self._full, self._in_full = [kept], kept[0].size
-            self._start(self._t.size)
-        if self.limit is not None and kept[0].size > self.limit:
-            kept = tuple(col[kept[0].size - self.limit :] for col in kept)
+            if self.limit is not None and self._i > self.limit:
+                kept = tuple(col[self._i - self.limit :] for col in kept)
+            return kept
+        blocks = [*self._full, self._block(self._i)]
+        skip = 0 if self.limit is None else max(0, self._in_full + self._i - self.limit)
+        while skip >= blocks[0][0].size:  # blocks older than the limit keeps
+            skip -= blocks.pop(0)[0].size
+        blocks[0] = tuple(col[skip:] for col in blocks[0])
+        columns = list(zip(*blocks, strict=True))
+        del blocks
+        self._full, joined = [], []  # the blocks are held by `columns` alone
+        for c, parts in enumerate(columns):
+            joined.append(np.concatenate(parts))
+            columns[c] = ()  # let go of this column's blocks before joining the next
+        kept = tuple(joined)
+        self._full, self._in_full = [kept], kept[0].size
+        self._start(self._t.size)
         return kept
 
     def arrays(self) -> dict[str, np.ndarray]:

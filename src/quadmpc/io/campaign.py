@@ -82,6 +82,7 @@ from quadmpc.errors import ConfigError
 from quadmpc.io.files import (
     StagedFolder,
     inside,
+    json_text,
     jsonable,
     read_json,
     remove_leftovers,
@@ -995,9 +996,8 @@ def _write_record(folder: Path, record: Mapping[str, Any]) -> None:
     """Write a run's record with a checksum of its content. Not synced to disk: a record a
     power cut damaged fails its checksum on resume, and its run is done again."""
     data = jsonable(record)
-    record_data = {**data, "checksum": _checksum(data)}  # as write_json writes: jsonable once
-    text = json.dumps(record_data, indent=2, ensure_ascii=False, allow_nan=False)
-    write_text(folder, f"{record['id']}.json", text + "\n", durable=False)
+    text = json_text({**data, "checksum": _checksum(data)})
+    write_text(folder, f"{record['id']}.json", text, durable=False)
 
 
 def _read_record(path: Path, run: Run) -> tuple[dict[str, Any] | None, str | None]:

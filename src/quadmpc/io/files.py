@@ -153,8 +153,12 @@ def jsonable(value: Any) -> Any:
 def write_json(folder: Path, name: str, data: Mapping[str, Any], *, durable: bool = True) -> Path:
     """Write ``data`` atomically as strict JSON (non-finite numbers as strings;
     ``durable``: :func:`atomic_path`)."""
-    text = json.dumps(jsonable(data), indent=2, ensure_ascii=False, allow_nan=False)
-    return write_text(folder, name, text + "\n", durable=durable)
+    return write_text(folder, name, json_text(jsonable(data)), durable=durable)
+
+
+def json_text(plain: Mapping[str, Any]) -> str:
+    """The text :func:`write_json` writes for data already :func:`jsonable`."""
+    return json.dumps(plain, indent=2, ensure_ascii=False, allow_nan=False) + "\n"
 
 
 def write_scenario(folder: Path, scenario: Scenario) -> Path:
