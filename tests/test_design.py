@@ -197,3 +197,20 @@ def test_a_designed_cascade_is_refused_not_flown_as_siso():
     assert str(err.value).startswith("controller.architecture: cascade cannot be designed")
     assert len(str(err.value).splitlines()) == 1
     assert load_scenario("crazyflie-circle").controller.architecture == "siso"
+
+
+@pytest.mark.parametrize("tau", [0.0, 0.05])
+@pytest.mark.parametrize("loop", ["theta", "z", "x"])
+@pytest.mark.parametrize("name", VEHICLES)
+def test_the_lqr_bandwidth_is_defined_and_decreasing_over_the_whole_weight_search(name, loop, tau):
+    """The weight search spans twelve decades of ``r``: at each the Riccati equation is
+    solved (with Q = CᵀC unscaled it failed at r ≈ 1e8 on one LAPACK) and the bandwidth
+    falls as the input gets dearer."""
+    from quadmpc.control.design import _weight_search
+
+    quad = Quadrotor(QuadParams.preset(name).replace(motor_time_constant=tau))
+    bandwidth, lo, hi = _weight_search(quad, loop, 0.01, 10.0, tau)
+    omegas = np.array([bandwidth(r) for r in np.geomspace(lo, hi, 49)])
+    assert np.all(np.isfinite(omegas)) and np.all(omegas > 0)
+    assert np.all(np.diff(omegas) <= 1e-9 * omegas[:-1]), omegas
+    assert omegas[0] > 10.0 > omegas[-1]  # the target lies inside the range searched

@@ -164,3 +164,20 @@ def test_yaml_12_floats_and_strict_seed(tmp_path):
 def test_presets_listed_in_natural_order():
     names = [s["name"] for s in quadmpc.list_scenarios()]
     assert names.index("thesis-fig-3.6") < names.index("thesis-fig-3.10")
+
+
+def test_a_scenario_builds_the_same_controller_whatever_the_blas_threads_of_its_caller():
+    """OpenBLAS splits its larger products between threads, and on some CPUs the split
+    moves their last bits: a controller built by a caller with BLAS threads of its own
+    (a campaign that keeps its controllers) flies as the one :meth:`run` builds."""
+    import numpy as np
+    from threadpoolctl import threadpool_limits
+
+    sc = load_scenario("crazyflie-circle", {"duration": 0.5})
+    with threadpool_limits(limits=2, user_api="blas"):
+        threaded = sc.make_controller()
+    with threadpool_limits(limits=1, user_api="blas"):
+        single = sc.make_controller()
+    a, b = sc.run(controller=threaded), sc.run(controller=single)
+    np.testing.assert_array_equal(a.x, b.x)
+    np.testing.assert_array_equal(a.w, b.w)

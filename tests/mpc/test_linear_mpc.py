@@ -149,8 +149,13 @@ def test_thesis_loops_equal_cvxpy_along_closed_loop(name, loops):
 
 
 def test_osqp_backend_agrees_with_daqp(loops):
+    """OSQP's polished solutions are DAQP's. With its default tolerances (1e-8) ADMM
+    needs up to 40 000 iterations on these ticks on one CPU and more than its default
+    limit of 100 000 on another (an AMD EPYC); at 1e-6 it needs about 33 000 there."""
     loop = loops["pitch"]
-    fast, slow = LinearMPC(**loop.kwargs()), LinearMPC(**loop.kwargs(solver="osqp"))
+    osqp = {"eps_abs": 1e-6, "eps_rel": 1e-6, "iter_limit": 400_000}
+    fast = LinearMPC(**loop.kwargs())
+    slow = LinearMPC(**loop.kwargs(solver="osqp", solver_options=osqp))
     span = fast.u_max - fast.u_min
     for x, sol in simulate(fast, loop, 25):
         other = slow.solve(x, loop.r, loop.d)
@@ -262,6 +267,17 @@ def test_hard_state_bounds_started_outside_fall_back(loops):
     assert "infeasible" in sol.fallback and "saturated" in sol.fallback
     assert mpc.fallback_count == 1
     assert np.isfinite(sol.u0).all() and np.all(np.abs(sol.u) <= mpc.u_max + 1e-12)
+
+
+def test_osqp_stopped_by_its_iteration_limit_reports_it(loops):
+    """Whether OSQP calls it "maximum iterations reached" or "solved inaccurate" (within
+    its relaxed tolerances only), a solve stopped by the limit is an iteration limit."""
+    loop = loops["pitch"]
+    mpc = LinearMPC(**loop.kwargs(solver="osqp", solver_options={"iter_limit": 25}))
+    states = [x for x, _ in simulate(LinearMPC(**loop.kwargs()), loop, 10)]
+    statuses = [mpc.solve(x, loop.r, loop.d).status for x in states]
+    assert SolveStatus.ITERATION_LIMIT in statuses, statuses
+    assert set(statuses) <= {SolveStatus.OPTIMAL, SolveStatus.ITERATION_LIMIT}, statuses
 
 
 def test_fallback_applies_previous_plan_shifted(loops):

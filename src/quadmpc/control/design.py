@@ -240,9 +240,16 @@ def hover_authority(params: QuadParams, margin: float = 1.3, tilt_cap: float = m
 
 
 def _lqr_bandwidth(Ad: np.ndarray, Bd: np.ndarray, C: np.ndarray, r: float, Ts: float) -> float:
-    """The slowest closed-loop pole magnitude |s| (rad/s) of the LQR with Q = CᵀC, R = r."""
-    Q = C.T @ C
-    R = np.array([[r]])
+    """The slowest closed-loop pole magnitude |s| (rad/s) of the LQR with Q = CᵀC, R = r.
+
+    The gain depends on the ratio of Q and R only: the larger of the two is scaled to 1, so
+    that the Riccati equation stays well conditioned over the twelve decades of ``r`` that
+    :func:`_loop_weight` searches (with Q = CᵀC itself, scipy's QZ reordering fails at
+    r ≈ 1e8 on an AMD EPYC's LAPACK).
+    """
+    scale = max(r, 1.0)
+    Q = C.T @ C / scale
+    R = np.array([[r / scale]])
     P = scipy.linalg.solve_discrete_are(Ad, Bd, Q, R)
     K = np.linalg.solve(R + Bd.T @ P @ Bd, Bd.T @ P @ Ad)
     z = np.linalg.eigvals(Ad - Bd @ K)
@@ -263,6 +270,15 @@ def _bisect(f: Callable[[float], float], target: float, lo: float, hi: float) ->
 
 def _loop_weight(quad: Quadrotor, loop: str, Ts: float, omega: float, lag: float) -> float:
     """The input weight ``R`` (with ``Q = 1``) that puts the loop's LQR at ``omega``."""
+    bandwidth, lo, hi = _weight_search(quad, loop, Ts, omega, lag)
+    return _bisect(bandwidth, omega, lo, hi)
+
+
+def _weight_search(
+    quad: Quadrotor, loop: str, Ts: float, omega: float, lag: float
+) -> tuple[Callable[[float], float], float, float]:
+    """The loop's LQR bandwidth as a function of its input weight ``r``, and the range of
+    ``r`` searched for ``omega``."""
     model = subsystem(quad, LOOP_SUBSYSTEM[loop], Ts)
     Ad, Bd = model.Ad, model.Bd
     C = np.zeros((1, len(model.states)))
@@ -272,7 +288,7 @@ def _loop_weight(quad: Quadrotor, loop: str, Ts: float, omega: float, lag: float
         C = np.hstack([C, np.zeros((1, len(lagged)))])
     # The double integrator's LQR with Q = 1, R = r has ω = (b²/r)^(1/4): search around it.
     r0 = float(np.max(np.abs(model.B))) ** 2 / omega**4
-    return _bisect(lambda r: _lqr_bandwidth(Ad, Bd, C, r, Ts), omega, 1e-6 * r0, 1e6 * r0)
+    return (lambda r: _lqr_bandwidth(Ad, Bd, C, r, Ts)), 1e-6 * r0, 1e6 * r0
 
 
 @functools.lru_cache(maxsize=256)  # x/y and φ/θ share their channel model

@@ -350,6 +350,8 @@ class OsqpBackend:
         "primal infeasible": SolveStatus.INFEASIBLE,
         "primal infeasible inaccurate": SolveStatus.INFEASIBLE,
         "maximum iterations reached": SolveStatus.ITERATION_LIMIT,
+        # stopped at its iteration limit within the relaxed tolerances only (OSQP's docs)
+        "solved inaccurate": SolveStatus.ITERATION_LIMIT,
     }
 
     def __init__(
