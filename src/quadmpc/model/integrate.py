@@ -12,8 +12,10 @@ both kinds of caller from one source:
   Python derivatives, and it runs as plain Python.
 
 The update is written element by element, in the order of the textbook formula, so the
-compiled kernels allocate nothing beyond their stage buffers and the Python callers get
-the same floating-point results as the vectorised formula.
+Python callers get the same floating-point results as the vectorised formula.
+:func:`rk4_step_in` is the same step in stage buffers the caller owns: a compiled kernel
+that takes many steps allocates them once (an allocation per buffer per step cost about a
+third of the quadrotor's step).
 """
 
 from __future__ import annotations
@@ -58,12 +60,26 @@ def rk4_step(
     out : numpy.ndarray, shape (n,)
         Receives the state at the end of the step (may not be ``x``).
     """
+    rk4_step_in(f, x, u0, uh, u1, d, params, dt, out, np.empty((5, x.size)))
+
+
+@register_jitable(inline="always")
+def rk4_step_in(
+    f: Derivative,
+    x: np.ndarray,
+    u0: Any,
+    uh: Any,
+    u1: Any,
+    d: Any,
+    params: Any,
+    dt: float,
+    out: np.ndarray,
+    stages: np.ndarray,
+) -> None:
+    """:func:`rk4_step` with its stage buffers ``stages`` (shape (5, n), overwritten:
+    the four slopes and the stage state), which neither ``x`` nor ``out`` may share."""
     n = x.size
-    k1 = np.empty(n)
-    k2 = np.empty(n)
-    k3 = np.empty(n)
-    k4 = np.empty(n)
-    tmp = np.empty(n)
+    k1, k2, k3, k4, tmp = stages[0], stages[1], stages[2], stages[3], stages[4]
     f(x, u0, d, params, k1)
     for i in range(n):
         tmp[i] = x[i] + 0.5 * dt * k1[i]
@@ -78,4 +94,4 @@ def rk4_step(
         out[i] = x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
-__all__ = ["rk4_step"]
+__all__ = ["rk4_step", "rk4_step_in"]
