@@ -8,6 +8,7 @@ benchmark broken unnoticed.
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import re
 import subprocess
@@ -37,28 +38,48 @@ def _lines(out: str, patterns: list[str]) -> None:
         assert re.search(pattern, out), (pattern, out)
 
 
+#: What each part of ``run_all.py`` prints (``--only <part>``).
+_RUN_ALL_LINES = {
+    "steady": [
+        rf"thesis-fig-4\.13: steady state {_NUMBER}x real time with one BLAS thread, "
+        rf"{_NUMBER}x with the BLAS default",
+        r"thesis-fig-3\.6: steady state",
+        r"crazyflie-circle: steady state",
+    ],
+    "end_to_end": [
+        rf"end to end \(figures, warm cache\): {_NUMBER} s; flown for 2 s: {_NUMBER} s, "
+        rf"peak {_NUMBER} MiB",
+    ],
+    "memory": [
+        rf"peak memory: 2 s {_NUMBER} MiB \(1\.00x\), 4 s {_NUMBER} MiB \({_NUMBER}x\); "
+        rf"Parquet {_NUMBER} MiB per simulated min",
+    ],
+    "campaign": [
+        rf"campaign of 4 runs .*: 1 worker {_NUMBER} s, 2 workers {_NUMBER} s .* runs/min"
+    ],
+    "mpc": [  # bench_mpc.py
+        r"Fig\. 4\.13 circle, SISO loops \(all ticks\)",
+        r"\nx +30 +30 +0/\d+ +\d",  # the x loop's row, with its number of calls
+        r"x loop floors: kernel call with an empty body",
+        r"Active-set path, square-wave reference",
+        r"\nouter +30 +90 +\d+/200",
+    ],
+}
+
+
+def test_every_part_of_run_all_is_run_here():
+    spec = importlib.util.spec_from_file_location("run_all", BENCH / "run_all.py")
+    run_all = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(run_all)
+    # the baselines' part is bench_baselines.py, run on its own below
+    assert set(run_all.PARTS) == {*_RUN_ALL_LINES, "baselines"}
+
+
 @pytest.mark.slow
-def test_run_all_prints_every_figure_of_issue_12():
-    out = _run("run_all.py", "--quick", "--skip-baselines")  # bench_mpc.py included
-    _lines(
-        out,
-        [
-            rf"thesis-fig-4\.13: steady state {_NUMBER}x real time with one BLAS thread, "
-            rf"{_NUMBER}x with the BLAS default",
-            r"thesis-fig-3\.6: steady state",
-            r"crazyflie-circle: steady state",
-            rf"end to end \(figures, warm cache\): {_NUMBER} s; flown for 2 s: {_NUMBER} s, "
-            rf"peak {_NUMBER} MiB",
-            rf"peak memory: 2 s {_NUMBER} MiB \(1\.00x\), 4 s {_NUMBER} MiB \({_NUMBER}x\); "
-            rf"Parquet {_NUMBER} MiB per simulated min",
-            rf"campaign of 4 runs .*: 1 worker {_NUMBER} s, 2 workers {_NUMBER} s .* runs/min",
-            r"Fig\. 4\.13 circle, SISO loops \(all ticks\)",
-            r"\nx +30 +30 +0/\d+ +\d",  # the x loop's row, with its number of calls
-            r"x loop floors: kernel call with an empty body",
-            r"Active-set path, square-wave reference",
-            r"\nouter +30 +90 +\d+/200",
-        ],
-    )
+@pytest.mark.parametrize("part", sorted(_RUN_ALL_LINES))
+def test_run_all_prints_every_figure_of_issue_12(part):
+    """A part at a time, so that the parts can run beside each other."""
+    _lines(_run("run_all.py", "--quick", "--only", part), _RUN_ALL_LINES[part])
 
 
 @pytest.mark.slow
