@@ -166,14 +166,21 @@ def test_presets_listed_in_natural_order():
     assert names.index("thesis-fig-3.6") < names.index("thesis-fig-3.10")
 
 
-def test_a_scenario_builds_the_same_controller_whatever_the_blas_threads_of_its_caller():
+@pytest.mark.parametrize("architecture", [None, "mpc-central"])
+def test_a_scenario_builds_the_same_controller_whatever_the_blas_threads_of_its_caller(
+    architecture,
+):
     """OpenBLAS splits its larger products between threads, and on some CPUs the split
     moves their last bits: a controller built by a caller with BLAS threads of its own
-    (a campaign that keeps its controllers) flies as the one :meth:`run` builds."""
+    (a campaign that keeps its controllers) flies as the one :meth:`run` builds, an MPC
+    scheme (build_controller) as a baseline (build_baseline)."""
     import numpy as np
     from threadpoolctl import threadpool_limits
 
-    sc = load_scenario("crazyflie-circle", {"duration": 0.5})
+    changes: dict = {"duration": 0.5}
+    if architecture is not None:  # a baseline instead of the preset's designed SISO MPC
+        changes["controller"] = {"architecture": architecture}
+    sc = load_scenario("crazyflie-circle", changes)
     with threadpool_limits(limits=2, user_api="blas"):
         threaded = sc.make_controller()
     with threadpool_limits(limits=1, user_api="blas"):

@@ -29,6 +29,7 @@ from typing import ClassVar
 import numba
 import numpy as np
 
+from quadmpc._threads import one_blas_thread
 from quadmpc.control.actuators import RotorModel
 from quadmpc.control.allocation import RotorAllocation
 from quadmpc.control.base import NOMINAL, Command, ControllerEvent, Health, LoopInfo, base_period
@@ -342,6 +343,10 @@ def build_controller(
     settings : ControllerSettings, optional
         Architecture, loops, estimator; :meth:`ControllerSettings.thesis` gives the thesis'.
 
+    Built with one BLAS thread (:func:`quadmpc._threads.one_blas_thread`): the same
+    controller bit for bit whatever threads the caller's BLAS may use (OpenBLAS splits its
+    larger products between threads, and on some CPUs the split moves their last bits).
+
     Examples
     --------
     >>> from quadmpc.model import QuadParams
@@ -356,4 +361,5 @@ def build_controller(
             f"settings: expected ControllerSettings, got {type(settings).__name__}"
         )
     cls = SISOController if settings.architecture == "siso" else CascadeController
-    return cls(quad, settings)
+    with one_blas_thread():
+        return cls(quad, settings)

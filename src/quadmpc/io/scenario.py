@@ -880,24 +880,17 @@ class QuadrotorScenario(_Model):
     def make_controller(self) -> QuadController | BaselineController | PathFollower:
         """The controller, designed for the nominal vehicle (a baseline's gains capped by
         the sensors' latency as the MPC design's are), wrapped in a
-        :class:`~quadmpc.control.PathFollower` for ``reference.follow: path``.
-
-        Built with one BLAS thread (:func:`quadmpc._threads.one_blas_thread`), as
-        :meth:`run` builds it: the same controller bit for bit whatever threads the caller's
-        BLAS may use (OpenBLAS splits its larger products between threads, and the split
-        moves their last bits on some CPUs)."""
+        :class:`~quadmpc.control.PathFollower` for ``reference.follow: path``."""
         controller: QuadController | BaselineController
-        with one_blas_thread():
-            if self.controller.is_baseline:
-                controller = build_baseline(
-                    self.vehicle.params(),
-                    self.controller.baseline_settings(),
-                    sensor_noise(self.sensors.suite()),
-                )
-            else:
-                faults = [f.fault() for f in self.faults]
-                settings = self.controller.settings(faults)
-                controller = build_controller(self.vehicle.params(), settings)
+        if self.controller.is_baseline:
+            controller = build_baseline(
+                self.vehicle.params(),
+                self.controller.baseline_settings(),
+                sensor_noise(self.sensors.suite()),
+            )
+        else:
+            faults = [f.fault() for f in self.faults]
+            controller = build_controller(self.vehicle.params(), self.controller.settings(faults))
         lookahead = self.path_following()
         return controller if lookahead is None else PathFollower(controller, lookahead=lookahead)
 

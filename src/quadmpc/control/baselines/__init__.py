@@ -11,6 +11,7 @@ vehicle (:mod:`quadmpc.control.baselines.gains`)::
 
 from __future__ import annotations
 
+from quadmpc._threads import one_blas_thread
 from quadmpc.control.baselines.base import BaselineController
 from quadmpc.control.baselines.central import CentralMPC
 from quadmpc.control.baselines.gains import BaselineDesign, baseline_design
@@ -43,12 +44,14 @@ def build_baseline(
 ) -> BaselineController:
     """The baseline ``settings`` describe for ``vehicle``, its gains from the vehicle's
     :func:`~quadmpc.control.baselines.gains.baseline_design` (capped by the sensors'
-    latency in ``noise``)."""
+    latency in ``noise``); built with one BLAS thread, as
+    :func:`~quadmpc.control.build_controller` builds the MPC controllers."""
     if not isinstance(settings, BaselineSettings):
         raise ParameterError(f"settings: expected BaselineSettings, got {type(settings).__name__}")
     quad = vehicle if isinstance(vehicle, Quadrotor) else Quadrotor(vehicle)
-    design = baseline_design(quad.params, settings.Ts, settings.rules, noise)
-    return _CLASSES[settings.kind](quad, design, settings)
+    with one_blas_thread():
+        design = baseline_design(quad.params, settings.Ts, settings.rules, noise)
+        return _CLASSES[settings.kind](quad, design, settings)
 
 
 __all__ = [
