@@ -1,6 +1,6 @@
 """The RK4 step of :mod:`quadmpc.model.integrate`: its order against an analytic solution,
-and the caller-owned stage buffers of ``rk4_step_in`` giving the allocating step's results
-bit for bit, in Python and compiled."""
+and its caller-owned stage buffers: the same results bit for bit whatever they held, fresh
+at every step or reused over many, in Python and compiled."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from quadmpc.model.integrate import rk4_step, rk4_step_in
+from quadmpc.model.integrate import rk4_step
 
 
 def _oscillator(x, u, d, omega, out):
@@ -28,7 +28,7 @@ _compiled = numba.njit(_oscillator)
 def _steps_allocating(x, omega, dt, n):
     out = np.empty(2)
     for _ in range(n):
-        rk4_step(_compiled, x, 0.0, 0.0, 0.0, 0.0, omega, dt, out)
+        rk4_step(_compiled, x, 0.0, 0.0, 0.0, 0.0, omega, dt, out, np.zeros((5, 2)))
         x = out.copy()
     return x
 
@@ -37,7 +37,7 @@ def _steps_allocating(x, omega, dt, n):
 def _steps_in_buffers(x, omega, dt, n, stages):
     out = np.empty(2)
     for _ in range(n):
-        rk4_step_in(_compiled, x, 0.0, 0.0, 0.0, 0.0, omega, dt, out, stages)
+        rk4_step(_compiled, x, 0.0, 0.0, 0.0, 0.0, omega, dt, out, stages)
         x = out.copy()
     return x
 
@@ -45,9 +45,9 @@ def _steps_in_buffers(x, omega, dt, n, stages):
 def _final_error(h: float) -> float:
     omega, x = 2.0, np.array([1.0, 0.0])
     n = round(1.0 / h)
-    out = np.empty(2)
+    out, stages = np.empty(2), np.empty((5, 2))
     for _ in range(n):
-        rk4_step(_oscillator, x, 0.0, 0.0, 0.0, 0.0, omega, h, out)
+        rk4_step(_oscillator, x, 0.0, 0.0, 0.0, 0.0, omega, h, out, stages)
         x = out.copy()
     return abs(x[0] - math.cos(omega * n * h))
 
@@ -66,17 +66,16 @@ def test_rk4_is_fourth_order_on_the_harmonic_oscillator():
     u=st.tuples(st.floats(-5, 5), st.floats(-5, 5), st.floats(-5, 5)),
     d=st.floats(-5, 5),
 )
-def test_stage_buffers_give_the_allocating_step_bit_for_bit(x0, omega, dt, u, d):
+def test_what_the_stage_buffers_held_before_does_not_matter(x0, omega, dt, u, d):
     x = np.array(x0)
     want, got = np.empty(2), np.empty(2)
-    rk4_step(_oscillator, x, *u, d, omega, dt, want)
-    stages = np.full((5, 2), np.nan)  # whatever the buffers held before is overwritten
-    rk4_step_in(_oscillator, x, *u, d, omega, dt, got, stages)
+    rk4_step(_oscillator, x, *u, d, omega, dt, want, np.zeros((5, 2)))
+    rk4_step(_oscillator, x, *u, d, omega, dt, got, np.full((5, 2), np.nan))
     assert np.array_equal(got, want)
     np.testing.assert_array_equal(x, x0)  # the start state is only read
 
 
-def test_compiled_stage_buffers_reused_over_many_steps_give_the_allocating_steps():
+def test_compiled_stage_buffers_reused_over_many_steps_give_fresh_buffers_steps():
     x0 = np.array([0.3, -1.2])
     want = _steps_allocating(x0, 3.0, 1e-3, 500)
     got = _steps_in_buffers(x0, 3.0, 1e-3, 500, np.full((5, 2), np.nan))

@@ -259,6 +259,7 @@ def _run_continuous(
         out[2:] = observer.derivative(z[2:], z[0], uk)
 
     nxt = np.empty_like(z)
+    stages = np.empty((5, z.size))
 
     for k in range(t.size):
         if not np.all(np.abs(z) < limit):
@@ -266,7 +267,7 @@ def _run_continuous(
         log[k] = z
         u[k] = controller.control(r[k], z[2:])
         f[k] = process.total_disturbance(z[:2], u[k], d[k], observer.b0)
-        rk4_step(rhs, z, r[k], r[k], r[k], d[k], None, h, nxt)
+        rk4_step(rhs, z, r[k], r[k], r[k], d[k], None, h, nxt, stages)
         z, nxt = nxt, z
     return log[:, 0], log[:, 2], u, f, log[:, 4]
 

@@ -100,6 +100,7 @@ class SecondOrderProcess:
                 None,
                 positive(dt, "dt"),
                 out,
+                np.empty((5, 2)),
             )
             return out
         raise ParameterError(f"method: expected 'exact' or 'rk4', got {method!r}")

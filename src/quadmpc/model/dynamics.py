@@ -36,7 +36,7 @@ from quadmpc._validate import as_array, positive
 from quadmpc.errors import NonFiniteError, ParameterError
 from quadmpc.model.actuators import CommandDelay, delay_steps
 from quadmpc.model.frames import euler_rates_kernel
-from quadmpc.model.integrate import rk4_step, rk4_step_in
+from quadmpc.model.integrate import rk4_step
 from quadmpc.model.linearize import jacobians
 from quadmpc.model.names import (
     DISTURBANCE_NAMES,
@@ -135,7 +135,7 @@ _derivative_into = numba.njit(cache=True)(_derivative)
 def _rk4_into(x, U, d, pv, dt, out):  # pragma: no cover - compiled
     """One RK4 step of the rigid body (:func:`~quadmpc.model.integrate.rk4_step`) with U
     and d held over the step."""
-    rk4_step(_derivative, x, U, U, U, d, pv, dt, out)
+    rk4_step(_derivative, x, U, U, U, d, pv, dt, out, np.empty((5, 12)))
 
 
 @numba.njit(cache=True)
@@ -145,7 +145,7 @@ def _step_nodes(X, U0, Uh, U1, pv, dt, out):  # pragma: no cover - compiled
     d = np.zeros(6)
     stages = np.empty((5, 12))
     for k in range(X.shape[0]):
-        rk4_step_in(_derivative, X[k], U0[k], Uh[k], U1[k], d, pv, dt, out[k], stages)
+        rk4_step(_derivative, X[k], U0[k], Uh[k], U1[k], d, pv, dt, out[k], stages)
 
 
 @numba.njit(cache=True)
@@ -173,7 +173,7 @@ def _advance(x0, U, d_steps, pv, dt, states_out):  # pragma: no cover - compiled
     nxt = np.empty(12)
     stages = np.empty((5, 12))
     for k in range(d_steps.shape[0]):
-        rk4_step_in(_derivative, x, U, U, U, d_steps[k], pv, dt, nxt, stages)
+        rk4_step(_derivative, x, U, U, U, d_steps[k], pv, dt, nxt, stages)
         if not _accept(nxt, x, states_out, k):
             return k
     return d_steps.shape[0]
@@ -244,7 +244,7 @@ def _advance_motors(
             w1[i] = wc[i] if s[i] == sc[i] else s[i] * s[i]
         _body_input_into(M, eff, wh, Uh)
         _body_input_into(M, eff, w1, U1)
-        rk4_step_in(_derivative, x, U0, Uh, U1, d_steps[k], pv, dt, nxt, stages)
+        rk4_step(_derivative, x, U0, Uh, U1, d_steps[k], pv, dt, nxt, stages)
         for i in range(4):
             if not math.isfinite(w1[i]):
                 return k

@@ -12,10 +12,9 @@ both kinds of caller from one source:
   Python derivatives, and it runs as plain Python.
 
 The update is written element by element, in the order of the textbook formula, so the
-Python callers get the same floating-point results as the vectorised formula.
-:func:`rk4_step_in` is the same step in stage buffers the caller owns: a compiled kernel
-that takes many steps allocates them once (an allocation per buffer per step cost about a
-third of the quadrotor's step).
+Python callers get the same floating-point results as the vectorised formula. Its stage
+buffers are the caller's: a compiled kernel that takes many steps allocates them once (an
+allocation per buffer per step cost about a third of the quadrotor's step).
 """
 
 from __future__ import annotations
@@ -41,6 +40,7 @@ def rk4_step(
     params: Any,
     dt: float,
     out: np.ndarray,
+    stages: np.ndarray,
 ) -> None:
     """One classical RK4 step of ``ẋ = f(x, u(t), d, params)``, written into ``out``.
 
@@ -59,25 +59,10 @@ def rk4_step(
         Step (s).
     out : numpy.ndarray, shape (n,)
         Receives the state at the end of the step (may not be ``x``).
+    stages : numpy.ndarray, shape (5, n)
+        Work buffers, overwritten (the four slopes and the stage state; what they held
+        before does not matter); shared with neither ``x`` nor ``out``.
     """
-    rk4_step_in(f, x, u0, uh, u1, d, params, dt, out, np.empty((5, x.size)))
-
-
-@register_jitable(inline="always")
-def rk4_step_in(
-    f: Derivative,
-    x: np.ndarray,
-    u0: Any,
-    uh: Any,
-    u1: Any,
-    d: Any,
-    params: Any,
-    dt: float,
-    out: np.ndarray,
-    stages: np.ndarray,
-) -> None:
-    """:func:`rk4_step` with its stage buffers ``stages`` (shape (5, n), overwritten:
-    the four slopes and the stage state), which neither ``x`` nor ``out`` may share."""
     n = x.size
     k1, k2, k3, k4, tmp = stages[0], stages[1], stages[2], stages[3], stages[4]
     f(x, u0, d, params, k1)
@@ -94,4 +79,4 @@ def rk4_step_in(
         out[i] = x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
-__all__ = ["rk4_step", "rk4_step_in"]
+__all__ = ["rk4_step"]
