@@ -318,6 +318,25 @@ def test_a_plan_is_held_at_the_times_asked_from_its_last_tick():
     assert got.shape == (times.size, plan.shape[1]) and got.flags.c_contiguous
 
 
+@pytest.mark.parametrize("compensate", [True, False])
+def test_the_siso_tilt_references_are_the_outer_plans_held_and_turned_to_the_heading(compensate):
+    # θ_ref = cψ·θx − sψ·φy, φ_ref = sψ·θx + cψ·φy of the x and y plans held at the times
+    sc = quadmpc.load_scenario("thesis-fig-4.13", {"controller.yaw_compensation": compensate})
+    ctrl, reference = sc.make_controller(), sc.make_reference()
+    ctrl.reset(np.zeros(12), 0.0)
+    for j in range(301):  # 3 s: the x and y loops have planned
+        ctrl.update(j * ctrl.base_period, np.zeros(12), reference)
+    times = 3.0 + np.linspace(-0.2, 4.0, 37)
+    for psi in (0.0, 0.7, -2.5):
+        theta, phi = ctrl._tilt_preview(times, psi)
+        tx, ty = ctrl.loops["x"].plan_at(times)[:, 0], ctrl.loops["y"].plan_at(times)[:, 0]
+        c, s = (np.cos(psi), np.sin(psi)) if compensate else (1.0, 0.0)
+        assert theta.shape == phi.shape == (times.size, 1)
+        np.testing.assert_allclose(theta[:, 0], c * tx - s * ty, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(phi[:, 0], s * tx + c * ty, rtol=0, atol=1e-15)
+    assert np.ptp(ctrl.loops["x"].plan_at(times)) > 0  # the plans are not trivial
+
+
 def test_held_rotor_commands_are_clipped_to_the_limits_and_never_non_finite():
     from quadmpc.errors import NonFiniteError
 

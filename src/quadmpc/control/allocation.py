@@ -196,6 +196,7 @@ class RotorAllocation:
         self.settings = settings
         p = quad.params
         self.lo, self.hi = p.w_min, p.w_max
+        self._tol = _FEAS_TOL * (self.hi - self.lo)  # round-off of inputs on the polytope's face
         self.levels = tuple(
             tuple(INPUT_NAMES.index(c) for c in level) for level in settings.priority
         )
@@ -322,11 +323,9 @@ class RotorAllocation:
         if self.M_inv is None:
             w = self.allocate_qp(U)
             return w, np.abs(self.M @ w - U) > 1e-9 * self._half
-        exact = self.M_inv @ U
-        tol = _FEAS_TOL * (self.hi - self.lo)  # round-off of inputs on the polytope's face
-        low, high = self.lo - tol, self.hi + tol
-        if all(low <= e <= high for e in exact.tolist()):  # NaN: not deliverable
-            return np.minimum(np.maximum(exact, self.lo), self.hi), np.zeros(4, dtype=bool)
+        deliverable, exact = _exact_mix(self.M_inv, U, self.lo, self.hi, self._tol)
+        if deliverable:
+            return exact, np.zeros(4, dtype=bool)
         if mixer == "clip":
             w = np.clip(exact, self.lo, self.hi)
             return w, w != exact
@@ -338,6 +337,20 @@ class RotorAllocation:
 
 
 _NO_ROWS = np.zeros((0, 4))
+
+
+@numba.njit(cache=True)
+def _exact_mix(
+    M_inv: np.ndarray, U: np.ndarray, lo: float, hi: float, tol: float
+) -> tuple[bool, np.ndarray]:
+    """Whether the exact rotor commands ``M_e⁻¹U`` (2.37) lie in the rotor box widened by
+    ``tol`` (round-off of inputs on the polytope's face; NaN: not deliverable), and
+    ``M_e⁻¹U``, clipped to the box when they do (compiled: one call per mixing)."""
+    exact = M_inv @ U
+    for e in exact:
+        if not lo - tol <= e <= hi + tol:
+            return False, exact
+    return True, np.minimum(np.maximum(exact, lo), hi)
 
 
 __all__ = [

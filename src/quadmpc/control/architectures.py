@@ -35,7 +35,7 @@ from quadmpc.control.allocation import RotorAllocation
 from quadmpc.control.base import NOMINAL, Command, ControllerEvent, Health, LoopInfo, base_period
 from quadmpc.control.estimators import make_estimator
 from quadmpc.control.faults import FaultManager
-from quadmpc.control.loops import MPCLoop
+from quadmpc.control.loops import MPCLoop, held_rows
 from quadmpc.control.settings import ControllerSettings
 from quadmpc.errors import NonFiniteError, ParameterError
 from quadmpc.model import INPUT_NAMES, QuadParams, Quadrotor
@@ -52,6 +52,22 @@ def yaw_rotate(tilt_x: np.ndarray, tilt_y: np.ndarray, psi: float) -> tuple[np.n
     """
     c, s = math.cos(psi), math.sin(psi)
     return c * tilt_x - s * tilt_y, s * tilt_x + c * tilt_y
+
+
+@numba.njit(cache=True)
+def _tilt_references(
+    x_plan: tuple[np.ndarray, float, float],
+    y_plan: tuple[np.ndarray, float, float],
+    times: np.ndarray,
+    psi: float,
+    compensate: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The SISO inner loops' pitch and roll reference previews (N, 1): the x and y loops'
+    plans (:meth:`MPCLoop.held_plan`) held at ``times``, turned to the heading ψ
+    (:func:`yaw_rotate`) when ``compensate``."""
+    tx = held_rows(x_plan[0], x_plan[1], x_plan[2], times)
+    ty = held_rows(y_plan[0], y_plan[1], y_plan[2], times)
+    return yaw_rotate(tx, ty, psi) if compensate else (tx, ty)
 
 
 @numba.njit(cache=True)
@@ -265,7 +281,7 @@ class SISOController(QuadController):
             if loop.name in ("theta", "phi"):
                 if key not in tilts:
                     tilts[key] = self._tilt_preview(self._times(t, loop), x[8])
-                r = tilts[key][0 if loop.name == "theta" else 1][:, None]
+                r = tilts[key][0 if loop.name == "theta" else 1]
             elif loop.name == "psi":
                 r = self._preview(ref, t, loop, "yaw")[:, None]
             else:
@@ -306,10 +322,9 @@ class SISOController(QuadController):
             fixed += list(level)
 
     def _tilt_preview(self, times: np.ndarray, psi: float) -> tuple[np.ndarray, np.ndarray]:
-        """Pitch and roll references from the x and y plans at the given times."""
-        tx = self.loops["x"].plan_at(times)[:, 0]
-        ty = self.loops["y"].plan_at(times)[:, 0]
-        return yaw_rotate(tx, ty, psi) if self.settings.yaw_compensation else (tx, ty)
+        """Pitch and roll references (N, 1) from the x and y plans at the given times."""
+        x_plan, y_plan = self.loops["x"].held_plan(), self.loops["y"].held_plan()
+        return _tilt_references(x_plan, y_plan, times, psi, self.settings.yaw_compensation)
 
 
 class CascadeController(QuadController):

@@ -580,18 +580,24 @@ class MPCLoop:
             return (self.u0 if self.u0 is not None else self.model.u_trim)[part]
         return (U, w)[kind][part]  # a view
 
-    def plan_at(self, times: np.ndarray) -> np.ndarray:
-        """The latest plan's inputs held (ZOH) at the given times, shape (len(times), m)."""
+    def held_plan(self) -> tuple[np.ndarray, float, float]:
+        """``(plan, start, Ts)``: the latest plan, applied from its tick ``start`` with the
+        loop's period ``Ts`` (what :func:`held_rows` holds)."""
         plan = self.mpc.plan
         if self.u0 is None or plan is None:
             raise RuntimeError(f"loop {self.name}: no plan yet")
-        return _held_rows(plan, times, self.schedule.last_tick, self.settings.Ts)
+        return plan, self.schedule.last_tick, self.settings.Ts
+
+    def plan_at(self, times: np.ndarray) -> np.ndarray:
+        """The latest plan's inputs held (ZOH) at the given times, shape (len(times), m)."""
+        return held_rows(*self.held_plan(), times)
 
 
 @numba.njit(cache=True)
-def _held_rows(plan: np.ndarray, times: np.ndarray, start: float, Ts: float) -> np.ndarray:
+def held_rows(plan: np.ndarray, start: float, Ts: float, times: np.ndarray) -> np.ndarray:
     """Row ``k = floor((t − start)/Ts + 1e-9)`` of ``plan`` (clamped to its rows) at each
-    time ``t`` of ``times``: the plan, applied from ``start`` with period ``Ts``, held."""
+    time ``t`` of ``times``: the plan, applied from ``start`` with period ``Ts``, held
+    (compiled: also called from other compiled code)."""
     out = np.empty((times.shape[0], plan.shape[1]))
     last = plan.shape[0] - 1
     for i in range(times.shape[0]):
