@@ -4,7 +4,9 @@
 [--quick] [--only steady,end_to_end,memory,campaign,mpc,baselines]``
 
 Each part runs in its own process (so its peak memory, ``VmHWM``, is its own) and prints
-one line; medians over ``--repeats`` runs:
+one line; medians over ``--repeats`` runs. The commands timed whole (``quadmpc run``, the
+campaigns) start as they do after the quick start's ``pip install .``, with quadmpc's
+modules byte-compiled (:func:`_byte_compile`):
 
 * ``simulate`` steady-state real-time factor of thesis-fig-4.13, thesis-fig-3.6 and
   crazyflie-circle, with one BLAS thread (the default) against the same run with the BLAS
@@ -101,7 +103,19 @@ def _quadmpc_run(cwd: str, out: str, duration: float | None) -> tuple[float, flo
     return float(wall), float(peak)
 
 
+def _byte_compile() -> None:
+    """Byte-compile quadmpc's modules (into their ``__pycache__`` folders, beside the numba
+    cache), as ``pip install .`` (the quick start) leaves them: the commands timed whole
+    then start as a user's do. An editable install where ``PYTHONDONTWRITEBYTECODE`` is set
+    would otherwise compile every module of quadmpc at every start (0.3 s here)."""
+    import quadmpc
+
+    package = str(Path(quadmpc.__file__).parent)
+    subprocess.run([sys.executable, "-m", "compileall", "-q", package], check=True)
+
+
 def end_to_end(repeats: int, duration: float | None, hour: float) -> None:
+    _byte_compile()
     with tempfile.TemporaryDirectory() as tmp:
         # the first run fills the numba cache
         walls = [_quadmpc_run(tmp, f"r{i}", duration)[0] for i in range(repeats + 1)]
@@ -139,6 +153,7 @@ def _campaign(folder: Path, runs: int, workers: int) -> tuple[float, float]:
 def campaign(runs: int, repeats: int) -> None:
     """1 and 2 workers alternately, ``repeats`` times each (this machine's speed drifts
     over tens of seconds), medians."""
+    _byte_compile()
     walls: dict[int, list[float]] = {1: [], 2: []}
     rates: dict[int, list[float]] = {1: [], 2: []}
     with tempfile.TemporaryDirectory() as tmp:
