@@ -69,6 +69,39 @@ def test_long_runs_draw_noise_in_chunks_with_the_same_values():
     np.testing.assert_allclose(seen, 0.1 * child.standard_normal((x_log.shape[0], 3)))
 
 
+def test_every_sensor_reads_its_own_samples_through_a_window_of_the_log():
+    """Four noisy sensors with their own rates, delays and biases, read at every plant
+    step through a moving window of the log (as the simulator does): each sample ``j`` is
+    the state at ``j·period − delay`` plus that sensor's noise ``j`` and bias, its noise
+    drawn in chunks from its own generator (several sensors cross a chunk at once)."""
+    suite = SensorSuite(
+        position=Sensor(rate=500.0, noise=0.1, delay=0.003),
+        velocity=Sensor(noise=(0.2, 0.3, 0.4), bias=(0.0, 1.0, -1.0)),
+        attitude=Sensor(rate=250.0, noise=0.3, bias=0.01, delay=0.001),
+        rate=Sensor(noise=0.4),
+    )
+    n, seed = 9000, 7
+    x_full = np.random.default_rng(0).standard_normal((n, 12))
+    sampler = suite.sampler(DT, np.random.default_rng(seed))
+    assert sampler.history == 4  # the position sensor: a period of 2 steps less one, delay 3
+    noise = [c.standard_normal((n, 3)) for c in np.random.default_rng(seed).spawn(4)]
+    sensors = [  # (period, delay, std, bias) in steps
+        (2, 3, 0.1, 0.0),
+        (1, 0, np.array([0.2, 0.3, 0.4]), np.array([0.0, 1.0, -1.0])),
+        (4, 1, 0.3, 0.01),
+        (1, 0, 0.4, 0.0),
+    ]
+    for k in range(n):
+        base = max(0, k - 10)
+        got = sampler.measure(k, x_full[base : k + 1], base)
+        for g, (period, delay, std, bias) in enumerate(sensors):
+            j = k // period
+            want = x_full[max(0, j * period - delay), 3 * g : 3 * g + 3] + (
+                noise[g][j] * std + bias
+            )
+            np.testing.assert_allclose(got[3 * g : 3 * g + 3], want, rtol=0, atol=1e-15)
+
+
 def test_presets_and_changes():
     assert set(SENSOR_PRESETS) == {"ideal", "motion-capture", "noisy", "gps"}
     assert SensorSuite.preset("ideal").ideal and not SensorSuite.preset("noisy").ideal

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 from typing import Any
 
+import numba
 import numpy as np
 
 from quadmpc._validate import as_array, integer_multiple
@@ -167,76 +168,92 @@ class SensorSuite:
 
 
 class SensorSampler:
-    """The measurements of one run: sample grids, lazily drawn noise, held values."""
+    """The measurements of one run: sample grids, lazily drawn noise, held values.
+
+    Sensor ``g`` measures the states ``3g … 3g + 2`` (:data:`GROUPS`); its sample ``j`` is
+    taken at step ``j·period`` of the state at ``j·period − delay`` (the first state before
+    that), plus noise ``j`` and the bias. The samples' errors are drawn a chunk of
+    ``_CHUNK`` samples at a time per sensor (its own generator), as the reads reach them.
+    """
 
     def __init__(self, suite: SensorSuite, dt: float, rng: np.random.Generator) -> None:
         rngs = rng.spawn(len(GROUPS))
-        self._parts = []
+        self._parts: list[_SampleErrors] = []
+        periods: list[int] = []
+        delays: list[int] = []
         for (group, cols), child in zip(GROUPS.items(), rngs, strict=True):
             s: Sensor = getattr(suite, group)
             try:
-                period = 1 if s.rate is None else integer_multiple(1.0 / s.rate, dt, "rate")
-                delay = 0 if s.delay == 0 else integer_multiple(s.delay, dt, "delay")
+                periods.append(1 if s.rate is None else integer_multiple(1.0 / s.rate, dt, "rate"))
+                delays.append(0 if s.delay == 0 else integer_multiple(s.delay, dt, "delay"))
             except ParameterError as exc:
                 raise ParameterError(f"sensors.{group}.{exc} (plant dt = {dt:g} s)") from None
+            assert cols == slice(3 * len(self._parts), 3 * len(self._parts) + 3)
             self._parts.append(
-                _Channel(
-                    cols,
-                    period,
-                    delay,
+                _SampleErrors(
                     _triple(s.noise, "noise", nonneg=True),
                     _triple(s.bias, "bias", nonneg=False),
                     child,
                 )
             )
+        self._periods = np.array(periods, dtype=np.int64)
+        self._delays = np.array(delays, dtype=np.int64)
+        # each sensor's current chunk of samples' errors, and the index of its first sample
+        self._errors = np.stack([part.draw() for part in self._parts])
+        self._starts = np.zeros(len(self._parts), dtype=np.int64)
 
     @property
     def history(self) -> int:
         """How many plant steps before ``k`` :meth:`measure` may read (sampling period less
         one, plus the latency, of the slowest sensor)."""
-        return max(part.period - 1 + part.delay for part in self._parts)
+        return int((self._periods - 1 + self._delays).max())
 
     def measure(self, k: int, x_log: np.ndarray, offset: int = 0) -> np.ndarray:
         """The measured 12-state at plant step ``k``; ``x_log[i - offset]`` is the true
-        state at step ``i``, for the :attr:`history` steps before ``k`` and ``k`` itself."""
+        state at step ``i``, for the :attr:`history` steps before ``k`` and ``k`` itself.
+        Read ``k`` in increasing order (the errors of earlier chunks are let go)."""
         out = np.empty(12)
-        for part in self._parts:
-            out[part.cols] = part.value(k, x_log, offset)
+        args = (self._periods, self._delays, self._errors, self._starts)
+        while (g := _measure_into(k, x_log, offset, *args, out)) >= 0:
+            self._starts[g] += _CHUNK  # sensor g's sample is past its chunk: the next one
+            self._errors[g] = self._parts[g].draw()
         return out
 
 
-class _Channel:
-    """One sensor's sampling: sample ``j`` is taken at step ``j·period`` of the state at
-    ``j·period − delay`` (the first state before that), plus noise ``j`` and the bias."""
+class _SampleErrors:
+    """One sensor's errors: noise drawn per sample from its own generator, plus the bias."""
 
-    def __init__(
-        self,
-        cols: slice,
-        period: int,
-        delay: int,
-        std: np.ndarray,
-        bias: np.ndarray,
-        rng: np.random.Generator,
-    ) -> None:
-        self.cols, self.period, self.delay = cols, period, delay
+    def __init__(self, std: np.ndarray, bias: np.ndarray, rng: np.random.Generator) -> None:
         self._std, self._bias, self._rng = std, bias, rng
         self._noisy = bool(np.any(std))
-        self._chunk_start = 0
-        self._chunk = self._draw()
 
-    def _draw(self) -> np.ndarray:
-        """The next chunk of samples' errors: noise plus bias."""
+    def draw(self) -> np.ndarray:
+        """The next chunk of samples' errors: noise plus bias, shape ``(_CHUNK, 3)``."""
         if not self._noisy:
             return np.broadcast_to(self._bias, (_CHUNK, 3))
         return self._rng.standard_normal((_CHUNK, 3)) * self._std + self._bias
 
-    def _error(self, j: int) -> np.ndarray:
-        while j >= self._chunk_start + _CHUNK:  # sequential reads: draw the next chunk
-            self._chunk_start += _CHUNK
-            self._chunk = self._draw()
-        return self._chunk[j - self._chunk_start]
 
-    def value(self, k: int, x_log: np.ndarray, offset: int) -> np.ndarray:
-        j = k // self.period
-        source = max(0, j * self.period - self.delay)
-        return x_log[source - offset, self.cols] + self._error(j)
+@numba.njit(cache=True)
+def _measure_into(
+    k: int,
+    x_log: np.ndarray,
+    offset: int,
+    periods: np.ndarray,
+    delays: np.ndarray,
+    errors: np.ndarray,
+    starts: np.ndarray,
+    out: np.ndarray,
+) -> int:  # pragma: no cover - compiled
+    """The measured 12-state at plant step ``k`` into ``out`` (:meth:`SensorSampler.measure`)
+    and ``-1``; or, writing nothing, the first sensor whose sample ``k // period`` lies
+    past its chunk of errors (``errors[g]`` holds samples ``starts[g] …``)."""
+    for g in range(periods.shape[0]):
+        if k // periods[g] >= starts[g] + errors.shape[1]:
+            return g
+    for g in range(periods.shape[0]):
+        j = k // periods[g]
+        source = max(0, j * periods[g] - delays[g]) - offset
+        for c in range(3):
+            out[3 * g + c] = x_log[source, 3 * g + c] + errors[g, j - starts[g], c]
+    return -1
