@@ -337,6 +337,28 @@ def test_the_siso_tilt_references_are_the_outer_plans_held_and_turned_to_the_hea
     assert np.ptp(ctrl.loops["x"].plan_at(times)) > 0  # the plans are not trivial
 
 
+def test_a_lagged_loop_starts_from_the_plant_states_and_the_delivered_inputs():
+    # the lean closed-loop solve of a loop with the rotor lag as a state gives the input
+    # the checked solve() gives from [x[state_index], delivered[lagged]] and [d, 0]
+    ctrl = quadmpc.load_scenario("crazyflie-circle").make_controller()
+    rng = np.random.default_rng(3)
+    for name in ("theta", "z"):
+        loop = ctrl.loops[name]
+        assert loop._lagged, name
+        n = len(loop.model.states)
+        x = rng.normal(0.0, 0.05, 12)
+        delivered = loop.model.u_trim * (1.0 + rng.normal(0.0, 0.1, loop.model.u_trim.size))
+        d = loop.model.cd + rng.normal(0.0, 1e-4, n)
+        ref = np.full((loop.horizon, 1), 0.02)
+        loop.reset(0.0)
+        got = loop.solve(0.0, x, ref, d, delivered).copy()
+        start = np.concatenate([x[loop.state_index], delivered[loop._lagged]])
+        loop.mpc.reset()
+        want = loop.mpc.solve(start, ref, np.concatenate([d, np.zeros(len(loop._lagged))]))
+        np.testing.assert_allclose(got, want.u0, rtol=1e-12, atol=1e-15)
+        np.testing.assert_array_equal(loop._d_lagged[n:], 0.0)
+
+
 def test_held_rotor_commands_are_clipped_to_the_limits_and_never_non_finite():
     from quadmpc.errors import NonFiniteError
 

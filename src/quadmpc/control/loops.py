@@ -546,11 +546,9 @@ class MPCLoop:
             ref = np.ascontiguousarray(ref, dtype=float)
         if self._lagged:
             assert delivered is not None  # a lagged loop is given the delivered inputs
-            n = self._n
-            self._start[:n] = x[self.state_index]
-            self._start[n:] = delivered[self._lag_index]
-            self._d_lagged[:n] = d  # its lag states are not disturbed
-            u0 = self.mpc.step(self._start, ref, self._d_lagged)
+            start, d_lagged = self._start, self._d_lagged
+            _lagged_start(x, self.state_index, delivered, self._lag_index, d, start, d_lagged)
+            u0 = self.mpc.step(start, ref, d_lagged)
         else:
             u0 = self.mpc.step(x[self.state_index], ref, d)
         self.u0 = u0.copy()
@@ -591,6 +589,29 @@ class MPCLoop:
     def plan_at(self, times: np.ndarray) -> np.ndarray:
         """The latest plan's inputs held (ZOH) at the given times, shape (len(times), m)."""
         return held_rows(*self.held_plan(), times)
+
+
+@numba.njit(cache=True)
+def _lagged_start(
+    x: np.ndarray,
+    index: np.ndarray,
+    delivered: np.ndarray,
+    lag_index: np.ndarray,
+    d: np.ndarray,
+    start: np.ndarray,
+    d_lagged: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """A lagged loop's start state and disturbance (:func:`with_actuator_lag`): the plant
+    states ``x[index]`` then the delivered inputs ``delivered[lag_index]`` into ``start``;
+    ``d`` (n,) into the first ``n`` entries of ``d_lagged`` (its lag states undisturbed)."""
+    n = index.shape[0]
+    if d.shape[0] != n or start.shape[0] != n + lag_index.shape[0]:
+        raise ValueError("lagged loop: mismatched sizes")
+    for i in range(n):
+        start[i] = x[index[i]]
+        d_lagged[i] = d[i]
+    for i in range(lag_index.shape[0]):
+        start[n + i] = delivered[lag_index[i]]
 
 
 @numba.njit(cache=True)
