@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from quadmpc.model import Quadrotor
@@ -60,10 +61,7 @@ class RotorModel:
         self._t = t
         if self.tau == 0:
             return
-        decay = math.exp(-dt / self.tau)
-        self._root = root = self._root_cmd + (self._root - self._root_cmd) * decay
-        self._w = root * root
-        self.U = self._M @ self._w
+        self._root, self._w, self.U = _aged(self._root, self._root_cmd, dt / self.tau, self._M)
 
     def command(self, w: np.ndarray, t: float) -> None:
         """A new command at time ``t`` (already within the limits)."""
@@ -73,3 +71,15 @@ class RotorModel:
             self.U = self._M @ w
         else:
             self._root_cmd = np.sqrt(w)
+
+
+@numba.njit(cache=True)
+def _aged(
+    root: np.ndarray, root_cmd: np.ndarray, elapsed: float, M: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Normalized speeds ``√w`` after ``elapsed`` time constants under the command
+    ``root_cmd`` (the exact solution of the first-order lag), ``w`` and ``U = M·w``, new
+    arrays (compiled: at every controller tick)."""
+    r = root_cmd + (root - root_cmd) * math.exp(-elapsed)
+    w = r * r
+    return r, w, M @ w
