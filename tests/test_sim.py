@@ -382,7 +382,9 @@ def test_the_cascade_inner_reference_gives_the_outer_tilts_at_any_heading(psi, s
 
     rng = np.random.default_rng(seed)
     plan, yaw = rng.normal(0.0, 0.2, (10, 3)), rng.normal(0.0, 1.0, 10)  # θ, φ, ż held
-    r = _cascade_inner_reference(plan, psi, True, yaw)  # ż, φ, θ, ψ
+    held = (plan, 0.0, 1.0)  # applied from t = 0, one row per second: row k at t = k
+    times = np.arange(10.0)
+    r = _cascade_inner_reference(held, times, psi, True, yaw)  # ż, φ, θ, ψ
     theta, phi = r[:, 2], r[:, 1]
     # at heading ψ the body tilts give the world accelerations the outer loop planned:
     # ẍ = g(θ cψ + φ sψ) = g·θ_x and ÿ = g(θ sψ − φ cψ) = −g·φ_y
@@ -390,7 +392,7 @@ def test_the_cascade_inner_reference_gives_the_outer_tilts_at_any_heading(psi, s
     np.testing.assert_allclose(theta * math.sin(psi) - phi * math.cos(psi), -plan[:, 1], atol=1e-12)
     np.testing.assert_array_equal(r[:, 0], plan[:, 2])
     np.testing.assert_array_equal(r[:, 3], yaw)
-    plain = _cascade_inner_reference(plan, psi, False, yaw)
+    plain = _cascade_inner_reference(held, times, psi, False, yaw)
     np.testing.assert_array_equal(plain[:, [2, 1]], plan[:, [0, 1]])
     np.testing.assert_array_equal(plain[:, [0, 3]], r[:, [0, 3]])
 

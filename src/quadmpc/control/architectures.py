@@ -72,11 +72,17 @@ def _tilt_references(
 
 @numba.njit(cache=True)
 def _cascade_inner_reference(
-    plan: np.ndarray, psi: float, compensate: bool, yaw: np.ndarray
+    outer_plan: tuple[np.ndarray, float, float],
+    times: np.ndarray,
+    psi: float,
+    compensate: bool,
+    yaw: np.ndarray,
 ) -> np.ndarray:
     """The cascade inner loop's reference preview ``[ż, φ, θ, ψ]`` (N, 4): the outer plan's
-    ``[θ, φ, ż]`` held at the inner preview times, its tilts turned to the heading ψ
-    (:func:`yaw_rotate`) when ``compensate``, and the trajectory's yaw."""
+    ``[θ, φ, ż]`` (:meth:`MPCLoop.held_plan`) held at the inner preview ``times``, its
+    tilts turned to the heading ψ (:func:`yaw_rotate`) when ``compensate``, and the
+    trajectory's yaw."""
+    plan = held_rows(outer_plan[0], outer_plan[1], outer_plan[2], times)
     tx = np.ascontiguousarray(plan[:, 0])
     ty = np.ascontiguousarray(plan[:, 1])
     r = np.empty((plan.shape[0], 4))
@@ -340,9 +346,11 @@ class CascadeController(QuadController):
         self, loops: list[MPCLoop], t: float, x: np.ndarray, ref: ReferenceLike
     ) -> None:
         (loop,) = loops
-        plan = self.loops["outer"].plan_at(self._times(t, loop))  # columns θ, φ, ż
+        outer = self.loops["outer"].held_plan()  # columns θ, φ, ż
         yaw = self._preview(ref, t, loop, "yaw")
-        r = _cascade_inner_reference(plan, x[8], self.settings.yaw_compensation, yaw)
+        r = _cascade_inner_reference(
+            outer, self._times(t, loop), x[8], self.settings.yaw_compensation, yaw
+        )
         self._hold(self._solve(loop, t, x, r), t)
 
 
