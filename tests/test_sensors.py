@@ -91,15 +91,16 @@ def test_every_sensor_reads_its_own_samples_through_a_window_of_the_log():
         (4, 1, 0.3, 0.01),
         (1, 0, 0.4, 0.0),
     ]
-    for k in range(n):
-        base = max(0, k - 10)
-        got = sampler.measure(k, x_full[base : k + 1], base)
-        for g, (period, delay, std, bias) in enumerate(sensors):
-            j = k // period
-            want = x_full[max(0, j * period - delay), 3 * g : 3 * g + 3] + (
-                noise[g][j] * std + bias
-            )
-            np.testing.assert_allclose(got[3 * g : 3 * g + 3], want, rtol=0, atol=1e-15)
+    got = np.array(
+        [sampler.measure(k, x_full[max(0, k - 10) : k + 1], max(0, k - 10)) for k in range(n)]
+    )
+    k = np.arange(n)
+    for g, (period, delay, std, bias) in enumerate(sensors):
+        j = k // period
+        want = x_full[np.maximum(0, j * period - delay), 3 * g : 3 * g + 3] + (
+            noise[g][j] * std + bias
+        )
+        np.testing.assert_allclose(got[:, 3 * g : 3 * g + 3], want, rtol=0, atol=1e-15)
 
 
 def test_presets_and_changes():
