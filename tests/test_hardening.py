@@ -376,6 +376,37 @@ def test_14_10_a_signal_after_the_command_returned_leaves_its_exit_status(monkey
             signal.signal(sig, handler)
 
 
+def test_14_10_ctrl_c_while_the_command_line_is_built_prints_no_traceback(monkeypatch, capsys):
+    # after the imports and before a command's own handling (typer turning the functions
+    # into commands), Ctrl-C ends the command with status 130, one line and no traceback
+    import typer.main
+
+    from quadmpc import _interrupt
+    from quadmpc.__main__ import main
+
+    def interrupted(*args, **kwargs):
+        _interrupt._stop(signal.SIGINT, None)  # what the handler does on a Ctrl-C
+
+    saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    monkeypatch.setattr(_interrupt, "_received", [])
+    monkeypatch.setattr(typer.main, "get_command", interrupted)
+    monkeypatch.setattr(sys, "argv", ["quadmpc", "list"])
+    try:
+        try:
+            main()
+        except KeyboardInterrupt:  # would end the whole test session: fail this test instead
+            pytest.fail("the interruption escaped the command line")
+        except SystemExit as exit_:
+            assert exit_.code == 130
+        else:
+            pytest.fail("the command line ended without an exit status")
+        assert capsys.readouterr().err == "interrupted\n"
+    finally:
+        gc.unfreeze()
+        for sig, handler in saved.items():
+            signal.signal(sig, handler)
+
+
 def test_the_fork_server_keeps_its_workers_start_failures_off_the_terminal():
     # the fork server imports the lifeline with QUADMPC_FOLLOW_PID set; its excepthook,
     # inherited by the workers it forks, prints nothing (a worker forked while its campaign

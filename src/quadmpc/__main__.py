@@ -54,6 +54,9 @@ def main() -> None:
         sys.exit(_interrupt.status())
     try:
         app(prog_name="quadmpc")
+    except KeyboardInterrupt:  # before a command's own handling: typer building the commands
+        sys.stderr.write("interrupted\n")
+        sys.exit(_interrupt.status())
     finally:
         _interrupt.finished()
         gc.freeze()
