@@ -462,11 +462,11 @@ class MPCLoop:
             C = np.hstack([C, np.zeros((C.shape[0], k))])
             x_lo = np.concatenate([x_lo, np.full(k, -np.inf)])
             x_hi = np.concatenate([x_hi, np.full(k, np.inf)])
-        self._n = len(states)
+        n = len(states)
         # a lagged loop's start state and disturbance: the plant's, then its lag states'
-        self._start = np.zeros(self._n + len(self._lagged))
+        self._start = np.zeros(n + len(self._lagged))
         self._lag_index = np.array(self._lagged, dtype=np.intp)
-        self._d_lagged = np.zeros(self._n + len(self._lagged))
+        self._d_lagged = np.zeros(n + len(self._lagged))
         N, P, Nu = settings.N, None, settings.Nu
         if settings.law == "lqr" or settings.terminal == "dare":
             # The infinite-horizon cost-to-go of the unconstrained loop (DARE).

@@ -201,6 +201,8 @@ class SensorSampler:
         # each sensor's current chunk of samples' errors, and the index of its first sample
         self._errors = np.stack([part.draw() for part in self._parts])
         self._starts = np.zeros(len(self._parts), dtype=np.int64)
+        # what the compiled measurement reads (the chunks and starts change in place)
+        self._state = (self._periods, self._delays, self._errors, self._starts)
 
     @property
     def history(self) -> int:
@@ -213,8 +215,7 @@ class SensorSampler:
         state at step ``i``, for the :attr:`history` steps before ``k`` and ``k`` itself.
         Read ``k`` in increasing order (the errors of earlier chunks are let go)."""
         out = np.empty(12)
-        args = (self._periods, self._delays, self._errors, self._starts)
-        while (g := _measure_into(k, x_log, offset, *args, out)) >= 0:
+        while (g := _measure_into(k, x_log, offset, *self._state, out)) >= 0:
             self._starts[g] += _CHUNK  # sensor g's sample is past its chunk: the next one
             self._errors[g] = self._parts[g].draw()
         return out
