@@ -77,6 +77,40 @@ def test_an_incompatible_call_period_is_refused():
         ctrl.update(0.0225, x0, ref)  # the 0.01 s ESO tick at 0.02 s was missed
 
 
+def _hover_start(ref):
+    x0 = np.zeros(12)
+    x0[0:3] = ref.initial_position
+    return x0
+
+
+def test_a_missed_loop_tick_is_refused_after_ticks_where_no_loop_was_due():
+    # Without an observer the base period is the inner loops' 0.1 s; between two of their
+    # ticks update() skips the loops' schedules, not the check of a tick it went past.
+    ctrl = build_controller(THESIS, ControllerSettings.thesis("siso", estimator="none"))
+    ref = _circle()
+    x0 = _hover_start(ref)
+    ctrl.reset(x0, 0.0)
+    for t in (0.0, 0.05, 0.1, 0.15):
+        ctrl.update(t, x0, ref)
+    assert ctrl.loops["theta"].log.total == 2  # at 0 and 0.1 s only
+    with pytest.raises(TimingError, match=r"loop 'theta' .* was due at t = 0\.2 s"):
+        ctrl.update(0.25, x0, ref)
+
+
+def test_a_reset_controller_solves_at_its_new_start_whatever_it_flew_before():
+    ctrl = build_controller(THESIS, ControllerSettings.thesis("siso", estimator="eso"))
+    ref = _circle()
+    x0 = _hover_start(ref)
+    ctrl.reset(x0, 0.0)
+    for j in range(30):  # to 0.29 s: no loop is due again before 0.3 s
+        ctrl.update(0.01 * j, x0, ref)
+    ctrl.reset(x0, 0.0)
+    ctrl.update(0.0, x0, ref)
+    assert {name: loop.log.total for name, loop in ctrl.loops.items()} == dict.fromkeys(
+        ctrl.loops, 1
+    )
+
+
 @pytest.mark.parametrize(("limit", "kept"), [(None, 40), (0, 0), (7, 7)])
 def test_log_limit_bounds_the_per_solve_log(limit, kept):
     ctrl = build_controller(THESIS, ControllerSettings.thesis("siso", log_limit=limit))

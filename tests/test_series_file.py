@@ -104,6 +104,28 @@ def test_the_envelope_samples_the_reference_a_chunk_of_calls_at_a_time(monkeypat
     assert all(np.array_equal(calls[j], whole[j]) for j in (0, 332, 333, 3999, 1, 2000))
 
 
+def test_a_reference_whose_positions_are_not_rows_of_three_is_refused_before_the_flight():
+    # the envelope's compiled check reads three coordinates of each sampled row unchecked
+    class Planar:
+        def __init__(self, reference):
+            self._reference = reference
+
+        def __getattr__(self, name):
+            return getattr(self._reference, name)
+
+        def sample(self, t):
+            s = self._reference.sample(t)
+            return type("Sample", (), {"pos": s.pos[:, :2], "yaw": s.yaw})()
+
+    scenario = _scenario()
+    plant, controller = scenario.make_plant(), scenario.make_controller()
+    planar = Planar(scenario.make_reference())
+    with pytest.raises(
+        ShapeError, match=r"reference.sample\(t\).pos: expected shape \(10, 3\), got \(10, 2\)$"
+    ):
+        simulator.simulate(plant, controller, planar, duration=1.0)
+
+
 def test_a_flight_that_raises_still_closes_its_file(monkeypatch, tmp_path):
     # a bug mid-flight (here in the metrics, after the first stretch was logged) propagates,
     # and the file holds, valid, what was logged before it

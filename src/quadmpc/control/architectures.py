@@ -131,6 +131,9 @@ class QuadController(ABC):
             for name, loop in settings.loops.items()
         }
         self._inner = [self.loops[name] for name in self.inner_names]
+        # The loops' schedules, and a time before which none of them is due (see update)
+        self._schedules = [self.loops[n].schedule for n in (*self.outer_names, *self.inner_names)]
+        self._loops_quiet = -math.inf
         self.estimator = make_estimator(quad, settings.estimator, self.loops, strict=strict)
         self.allocation = RotorAllocation(quad, settings.allocation)
         self.faults = (
@@ -178,6 +181,7 @@ class QuadController(ABC):
         (positions, velocities, angles and rates: an estimator starts from all of them)."""
         for loop in self.loops.values():
             loop.reset(t0)
+        self._loops_quiet = -math.inf
         x0 = np.asarray(x0, dtype=float)
         self.rotors.reset(self._w0, t0)  # the rotors hold the hover command at the start
         if self.faults:
@@ -203,6 +207,8 @@ class QuadController(ABC):
             if shift is not None:
                 self.estimator.shift_input(shift)
             reference = self.faults.reference(reference)
+        if t < self._loops_quiet:  # no loop is due (most ticks of an observer-rate base)
+            return self.command
         x = self.estimator.state(x)
         for name in self.outer_names:
             loop = self.loops[name]
@@ -211,6 +217,9 @@ class QuadController(ABC):
         due = [loop for loop in self._inner if loop.schedule.due(t)]
         if due:
             self._solve_inner(due, t, x, reference)
+        # Their schedules change only in due() and reset(): until the earliest of their
+        # quiet times, every due() would return False at once.
+        self._loops_quiet = min(s.quiet_until for s in self._schedules)
         return self.command
 
     def _times(self, t: float, loop: MPCLoop) -> np.ndarray:

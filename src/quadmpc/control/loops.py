@@ -165,6 +165,11 @@ class Schedule:
         quiet = self.t0 + (self.count - 1e-3) * self.period
         self._quiet_until = quiet if max(abs(self.t0), abs(quiet)) < 1e5 else -math.inf
 
+    @property
+    def quiet_until(self) -> float:
+        """A time before which :meth:`due` is surely false (``-inf`` far from ``t0``)."""
+        return self._quiet_until
+
     def on_tick(self, t: float) -> bool:
         """Whether ``t`` is the time of the last tick served, to the rounding :meth:`due`
         allows (``k·dt`` and ``t0 + j·period`` differ in their last bits): what a caller

@@ -91,18 +91,27 @@ class Envelope:
         ``ref``, float64, shape (3,)) is outside the envelope, or None."""
         if x.shape != (12,) or ref.shape != (3,):  # the compiled check reads them unchecked
             raise ShapeError(f"x: expected shape (12,), ref (3,); got {x.shape}, {ref.shape}")
-        limits = (error_limit, self.max_distance, self.max_tilt, self.max_rate)
-        reason = _outside(x, ref, *limits)  # compiled: the check runs at every tick
-        if reason == _INSIDE:
+        return self.reason(_outside(x, ref, *self.limits(error_limit)), x, t, ref, error_limit)
+
+    def limits(self, error_limit: float) -> tuple[float, float, float, float]:
+        """The limits :func:`_outside` takes, after ``x`` and ``ref``."""
+        return (error_limit, self.max_distance, self.max_tilt, self.max_rate)
+
+    def reason(
+        self, found: int, x: np.ndarray, t: float, ref: np.ndarray, error_limit: float
+    ) -> str | None:
+        """The message of what :func:`_outside` ``found`` for these arguments of
+        :meth:`check`, or None inside the envelope."""
+        if found == _INSIDE:
             return None
         px, py, pz, _, _, _, roll, pitch, _, p, q, r = x.tolist()
         where = f"at t = {t:.3f} s: position {np.round(x[0:3], 2).tolist()} m"
-        if reason == _OFF_REFERENCE:
+        if found == _OFF_REFERENCE:
             error = math.dist((px, py, pz), (float(ref[0]), float(ref[1]), float(ref[2])))
             return f"diverged {where}, {error:.3g} m from the reference (limit {error_limit:.3g})"
-        if reason == _TOO_FAR:
+        if found == _TOO_FAR:
             return f"diverged {where}, beyond {self.max_distance:g} m from the origin"
-        if reason == _TILTED:
+        if found == _TILTED:
             return (
                 f"diverged {where}: roll {math.degrees(roll):.1f}°, pitch "
                 f"{math.degrees(pitch):.1f}° beyond {math.degrees(self.max_tilt):.3g}°"
@@ -250,7 +259,14 @@ class _CallPositions:
         steps = np.arange(
             j0 * self._per_tick, min(j1, self._calls) * self._per_tick, self._per_tick
         )
-        return self._reference.sample(steps * self._dt).pos
+        pos: np.ndarray = np.ascontiguousarray(
+            self._reference.sample(steps * self._dt).pos, dtype=np.float64
+        )
+        if pos.shape != (steps.size, 3):  # the envelope's compiled check reads rows of 3
+            raise ShapeError(
+                f"reference.sample(t).pos: expected shape ({steps.size}, 3), got {pos.shape}"
+            )
+        return pos
 
     def __getitem__(self, j: int) -> np.ndarray:
         if not self._start <= j < self._start + len(self._pos):
@@ -470,6 +486,7 @@ def _simulate(
         flushed = stop
 
     controller.reset(x[0].copy(), 0.0)
+    limits = envelope.limits(error_limit)
     setup = time.perf_counter() - wall0
 
     termination, message = Termination.COMPLETED, ""
@@ -533,12 +550,18 @@ def _simulate(
                 termination = Termination.NON_FINITE
                 message = f"non-finite plant state at t = {(last + 1) * dt:.3f} s"
                 break
-            aim = (
-                ref_calls[j]
-                if health.target is None
-                else np.ascontiguousarray(health.target, dtype=np.float64)
-            )
-            reason = envelope.check(x[last - base], last * dt, aim, error_limit)
+            x_last = x[last - base]
+            if health.target is None:  # the usual tick: the compiled check alone
+                aim = ref_calls[j]  # (3,) as x_last is (12,): the shapes check() ensures
+                found = _outside(x_last, aim, *limits)
+                reason = (
+                    None
+                    if found == _INSIDE
+                    else envelope.reason(found, x_last, last * dt, aim, error_limit)
+                )
+            else:
+                aim = np.ascontiguousarray(health.target, dtype=np.float64)
+                reason = envelope.check(x_last, last * dt, aim, error_limit)
             if reason is not None:
                 termination, message = Termination.DIVERGED, reason
                 break
