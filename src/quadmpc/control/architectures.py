@@ -222,6 +222,21 @@ class QuadController(ABC):
         self._loops_quiet = min(s.quiet_until for s in self._schedules)
         return self.command
 
+    def quiet_ticks(self, times: np.ndarray) -> int:
+        """How many of the next update times ``times`` (increasing), from the first, would
+        only advance the observers: no loop due, no fault manager, a rotor model without
+        lag (its input then holds). :meth:`observe` runs those updates at once."""
+        if self.faults or self.rotors.tau != 0:
+            return 0
+        return int(np.searchsorted(times, self._loops_quiet))  # the times before it
+
+    def observe(self, times: np.ndarray, states: np.ndarray, accel_out: np.ndarray) -> None:
+        """:meth:`update` at each of the times :meth:`quiet_ticks` counted, at the
+        measured states (rows): the observers advance (the estimate after each update in
+        the rows of ``accel_out``), the command stays."""
+        self.rotors.advance(float(times[-1]))  # no lag: only its clock
+        self.estimator.observe(times, states, self.rotors.U, accel_out)
+
     def _times(self, t: float, loop: MPCLoop) -> np.ndarray:
         """Times of the loop's reference preview: its horizon, or ``t`` held without preview."""
         return t + loop.preview_offsets if self.settings.preview else np.full(loop.horizon, t)

@@ -179,6 +179,8 @@ class Controller(Protocol):
     disturbance_estimate : numpy.ndarray, shape (6,)
         The latest estimate of the six disturbance accelerations ``[ax, ay, az, αx, αy,
         αz]`` (NaN where not estimated).
+
+    A controller that is also :class:`Observing` has its quiet ticks run together.
     """
 
     base_period: float
@@ -197,6 +199,22 @@ class Controller(Protocol):
 
     def loop_info(self) -> dict[str, LoopInfo]:
         """Description of each loop whose log :meth:`logs` returns."""
+
+
+@runtime_checkable
+class Observing(Protocol):
+    """A :class:`Controller` that can tell which of its next updates would only advance its
+    observers (the command unchanged), and run those at once: the simulator then advances
+    the plant over such ticks in one call (:class:`~quadmpc.control.architectures.QuadController`).
+    """
+
+    def quiet_ticks(self, times: np.ndarray) -> int:
+        """How many of the next update times ``times`` (increasing), from the first, would
+        leave the command as it is and only advance the observers."""
+
+    def observe(self, times: np.ndarray, states: np.ndarray, accel_out: np.ndarray) -> None:
+        """Those updates at the measured states (rows), the disturbance estimate after each
+        in the rows of ``accel_out``."""
 
 
 def base_period(periods: list[float]) -> float:

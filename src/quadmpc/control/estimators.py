@@ -69,6 +69,13 @@ class NoEstimator:
     def update(self, t: float, x: np.ndarray, U: np.ndarray) -> None:
         """Nothing to update."""
 
+    def observe(
+        self, times: np.ndarray, states: np.ndarray, U: np.ndarray, accel_out: np.ndarray
+    ) -> None:
+        """:meth:`update` at each time and state (rows), the estimate after it in the rows
+        of ``accel_out``: the estimate stays."""
+        accel_out[:] = self.accel
+
     def shift_input(self, dU: np.ndarray) -> None:
         """Nothing to shift."""
 
@@ -232,6 +239,25 @@ class ChannelEstimator:
             self._accel0[self._acc] = f
         self._loop_d = None
 
+    def observe(
+        self, times: np.ndarray, states: np.ndarray, U: np.ndarray, accel_out: np.ndarray
+    ) -> None:
+        """:meth:`update` at each time and state (rows) with the input ``U`` held, the
+        estimate after each in the rows of ``accel_out``: the primed ticks in one compiled
+        call, the same arithmetic as tick by tick."""
+        if not self._bank.primed:  # before its first tick: one at a time
+            for r, t in enumerate(times):
+                self.update(t, states[r], U)
+                accel_out[r] = self.accel
+            return
+        due = np.array([self.schedule.due(t) for t in times], dtype=bool)
+        bank = (
+            self._meas, self._u_index, self._tilts, *self._bank.kernel_state(),
+            self._f_index, self._known, self._acc, self.accel, self._accel0,
+        )  # fmt: skip
+        self.skipped += _bank_ticks(states, due, U, bank, accel_out)
+        self._loop_d = None
+
     def shift_input(self, dU: np.ndarray) -> None:
         """The input the observers are told the rotors deliver changes by ``dU`` (4,)
         while the plant does not (a rotor fault the observers had absorbed is now known):
@@ -316,6 +342,13 @@ class LuenbergerEstimator:
 
     def update(self, t: float, x: np.ndarray, U: np.ndarray) -> None:
         """Observers run inside their loop's tick (:meth:`loop_disturbance`)."""
+
+    def observe(
+        self, times: np.ndarray, states: np.ndarray, U: np.ndarray, accel_out: np.ndarray
+    ) -> None:
+        """:meth:`update` at each time and state (rows), the estimate after it in the rows
+        of ``accel_out``: between loop ticks the estimate stays."""
+        accel_out[:] = self.accel
 
     def shift_input(self, dU: np.ndarray) -> None:
         """Not shifted: the loop observers are fed the loops' own inputs, and their
@@ -414,3 +447,18 @@ def _bank_tick(
         accel[acc[k]] = f
         accel0[acc[k]] = f
     return True
+
+
+@numba.njit(cache=True)
+def _bank_ticks(
+    states: np.ndarray, due: np.ndarray, U: np.ndarray, bank: tuple, accel_out: np.ndarray
+) -> int:  # pragma: no cover - compiled
+    """:func:`_bank_tick` at each state (row) where ``due``, with ``U`` and ``bank``, its
+    other arguments (``accel`` and ``accel0`` last), ``accel`` after each row in ``accel_out``;
+    returns how many due ticks were skipped (not finite)."""
+    skipped = 0
+    for r in range(states.shape[0]):
+        if due[r]:
+            skipped += not _bank_tick(states[r], U, *bank)
+        accel_out[r] = bank[-2]
+    return skipped

@@ -62,6 +62,15 @@ class Plant:
         self._delay = None if self.params.motor_delay == 0 else self.quad.command_delay(dt, w0)
         return w0
 
+    @property
+    def merges_steps(self) -> bool:
+        """Whether one :meth:`advance` over ``n + m`` steps with a held command is bit for
+        bit an advance over ``n`` then one over ``m``: rotors without lag (a lagged rotor
+        carries its speed between steps of one call, not between calls), no command delay,
+        no faults (their efficiency is read at a call's start)."""
+        p = self.params
+        return not self.faults and p.motor_time_constant == 0 and p.motor_delay == 0
+
     def advance(
         self,
         t: float,

@@ -34,7 +34,7 @@ import numpy as np
 from quadmpc._threads import one_blas_thread
 from quadmpc._validate import as_array, integer_multiple, positive
 from quadmpc.control import Controller
-from quadmpc.control.base import NOMINAL
+from quadmpc.control.base import NOMINAL, Observing
 from quadmpc.errors import ParameterError, ShapeError
 from quadmpc.model import QuadParams, Quadrotor
 from quadmpc.references import PathLike, ReferenceLike
@@ -142,6 +142,19 @@ def _outside(x, ref, error_limit, max_distance, max_tilt, max_rate):  # pragma: 
     if max(abs(x[9]), abs(x[10]), abs(x[11])) > max_rate:
         return _SPINNING
     return _INSIDE
+
+
+@numba.njit(cache=True)
+def _first_outside(
+    x, rows, aims, error_limit, max_distance, max_tilt, max_rate
+):  # pragma: no cover - compiled
+    """The first ``k`` whose state ``x[rows[k]]`` is outside the envelope (reference
+    position ``aims[k]``, :func:`_outside`) and what was found; ``(len(rows), _INSIDE)``."""
+    for k in range(rows.shape[0]):
+        found = _outside(x[rows[k]], aims[k], error_limit, max_distance, max_tilt, max_rate)
+        if found != _INSIDE:
+            return k, found
+    return rows.shape[0], _INSIDE
 
 
 def _steps(period: float, dt: float, name: str) -> int:
@@ -268,10 +281,20 @@ class _CallPositions:
             )
         return pos
 
+    def _cover(self, j: int, count: int) -> int:
+        """Sample calls ``j … j + count − 1`` if they are not; the row of call ``j``."""
+        if not self._start <= j <= j + count <= self._start + len(self._pos):
+            self._start, self._pos = j, self._sample(j, j + max(CALL_CHUNK, count))
+        return j - self._start
+
     def __getitem__(self, j: int) -> np.ndarray:
-        if not self._start <= j < self._start + len(self._pos):
-            self._start, self._pos = j, self._sample(j, j + CALL_CHUNK)
-        return self._pos[j - self._start]
+        row = self._cover(j, 1)  # before self._pos is read: it may sample anew
+        return self._pos[row]
+
+    def block(self, j: int, count: int) -> np.ndarray:
+        """The positions at calls ``j … j + count − 1``, shape (count, 3)."""
+        row = self._cover(j, count)
+        return self._pos[row : row + count]
 
     def largest_jump(self) -> float:
         """The largest distance between the positions at two consecutive calls (m)."""
@@ -495,8 +518,14 @@ def _simulate(
     steady0 = math.nan  # when the ticks after the first began
     report_every = max(1, n_steps // per_tick // 100)
     last = filled = 0  # plant step of the last valid state; steps with a command logged
+    # Ticks at which the controller would only advance its observers run together: the
+    # plant over all of them in one call, the observers in one (the same flight, bit for
+    # bit; see Controller). Not with sensors of their own: they are read tick by tick.
+    observing = controller if isinstance(controller, Observing) else None
+    together = observing if sampler is None and plant.merges_steps else None
+    j = k = 0  # the controller call and its plant step
     try:
-        for j, k in enumerate(range(0, n_steps, per_tick)):
+        while k < n_steps:
             if k - base + per_tick >= rows:  # the window is full: flush it, keep the history
                 flush(k)
                 keep = min(history, k - base)
@@ -567,6 +596,64 @@ def _simulate(
                 break
             if progress is not None and j % report_every == 0:
                 progress(k / n_steps)
+            j, k = j + 1, k + per_tick
+            if together is None:
+                continue
+            # the ticks from the next one that fit the run and the window (see above)
+            i = k - base
+            fit = min((n_steps - k) // per_tick, (rows - per_tick - i - 1) // per_tick + 1)
+            quiet = 0
+            if fit > 1:
+                times = (k + per_tick * np.arange(fit)) * dt  # as k * dt, tick by tick
+                quiet = together.quiet_ticks(times)
+            if quiet > 1:
+                n = quiet * per_tick
+                c0 = time.perf_counter()
+                w[i : i + n] = cmd.w
+                U_cmd[i : i + n] = cmd.U if cmd.demand is None else cmd.demand
+                sat[i : i + n] = cmd.saturated
+                done = plant.advance(
+                    k * dt, x[i], rotors[i], cmd.w, d_true[i : i + n], dt,
+                    x[i + 1 : i + n + 1], rotors[i + 1 : i + n + 1], U[i : i + n],
+                )  # fmt: skip
+                # the ticks the plant completed, then the first whose end leaves the envelope
+                full = done // per_tick
+                ends = i + per_tick * np.arange(1, full + 1)
+                q, found = _first_outside(x, ends, ref_calls.block(j, full), *limits)
+                ran = q + 1 if q < full else full + 1 if done < n else quiet  # tick by tick
+                accel = np.empty((ran, 6))
+                p1 = time.perf_counter()
+                try:
+                    states = np.ascontiguousarray(x[i : i + ran * per_tick : per_tick])
+                    together.observe(times[:ran], states, accel)
+                except Exception as exc:  # as a controller failure tick by tick
+                    termination = Termination.CONTROLLER_ERROR
+                    message = (
+                        f"controller raised at t = {k * dt:.3f} s: {type(exc).__name__}: {exc}"
+                    )
+                    break
+                d_est[i : i + ran * per_tick] = np.repeat(accel, per_tick, axis=0)
+                t_plant += p1 - c0
+                t_ctrl += time.perf_counter() - p1
+                filled = k + ran * per_tick
+                if progress is not None:  # the q ticks that passed every check
+                    for jj in range(j, j + q):
+                        if jj % report_every == 0:
+                            progress(jj * per_tick / n_steps)
+                if q < full:
+                    last = k + (q + 1) * per_tick
+                    x_last = x[last - base]
+                    aim = ref_calls[j + q]
+                    termination = Termination.DIVERGED
+                    message = envelope.reason(found, x_last, last * dt, aim, error_limit) or ""
+                    break
+                if done < n:
+                    last = k + done
+                    termination = Termination.NON_FINITE
+                    message = f"non-finite plant state at t = {(last + 1) * dt:.3f} s"
+                    break
+                last = k + n
+                j, k = j + quiet, k + n
     except KeyboardInterrupt:  # Ctrl-C: stop cleanly and return what was simulated
         termination = Termination.INTERRUPTED
         message = f"interrupted at t = {last * dt:.3f} s"

@@ -1,0 +1,186 @@
+"""Quiet ticks run together: where the controller would only advance its observers, the
+simulator advances the plant over those ticks in one call and the observers in one
+(:class:`~quadmpc.control.base.Observing`). The flight must be the one ticked one at a time,
+bit for bit, whatever ends it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import quadmpc
+from quadmpc.control import ControllerSettings, build_controller
+from quadmpc.control.base import Observing
+from quadmpc.model import MotorFault
+from quadmpc.result import Termination
+from quadmpc.simulation import Plant, simulate
+from quadmpc.simulation import simulator as simulator_module
+
+THESIS = quadmpc.QuadParams.preset("thesis")
+
+
+def _tick_by_tick(monkeypatch):
+    """Make every plant refuse to merge steps: the simulator then ticks one at a time."""
+    monkeypatch.setattr(Plant, "merges_steps", property(lambda self: False))
+
+
+def _flight(scenario, *, disturbances=None, progress=None):
+    """A scenario's flight, or the same with other disturbances (ideal sensors)."""
+    if disturbances is None:
+        return scenario.run(progress)
+    ref = scenario.make_reference()
+    return simulate(
+        scenario.make_plant(),
+        scenario.make_controller(),
+        ref,
+        duration=scenario.duration,
+        dt=scenario.plant.dt,
+        disturbances=disturbances,
+        x0=scenario.initial_state(ref),
+        seed=scenario.seed,
+    )
+
+
+def _same(a, b):
+    """Every logged column, every loop log but its timings, termination and message."""
+    assert (a.termination, a.message) == (b.termination, b.message)
+    ca, cb = a.columns(), b.columns()
+    assert ca.keys() == cb.keys()
+    for key in ca:
+        np.testing.assert_array_equal(ca[key], cb[key], err_msg=key, strict=True)
+    assert a.loops.keys() == b.loops.keys()
+    for name in a.loops:
+        for key, values in a.loops[name].items():
+            if key != "solve_time":
+                np.testing.assert_array_equal(values, b.loops[name][key], err_msg=key)
+
+
+@pytest.fixture(scope="module")
+def circle():
+    # 12 s: past the first window of the full-rate buffers (10 s at 1 kHz)
+    return quadmpc.load_scenario("thesis-fig-4.13", {"duration": 12.0})
+
+
+def test_the_thesis_eso_controller_runs_its_quiet_ticks_together(circle, monkeypatch):
+    controller = circle.make_controller()
+    assert isinstance(controller, Observing) and circle.make_plant().merges_steps
+    calls = []
+    real = type(controller).observe
+
+    def observe(self, times, states, accel_out):
+        calls.append(len(times))
+        return real(self, times, states, accel_out)
+
+    monkeypatch.setattr(type(controller), "observe", observe)
+    _flight(circle)
+    # the observers tick at 100 Hz, the loops at 10 Hz: nine quiet ticks after each solve
+    assert calls == [9] * 120
+
+
+def test_quiet_ticks_together_are_the_flight_ticked_one_at_a_time(circle, monkeypatch):
+    seen: dict[str, list[float]] = {"together": [], "one": []}
+    together = _flight(circle, progress=seen["together"].append)
+    _tick_by_tick(monkeypatch)
+    one = _flight(circle, progress=seen["one"].append)
+    _same(together, one)
+    assert seen["together"] == seen["one"] and len(seen["one"]) > 100
+    assert together.metrics["rmse_position"] == one.metrics["rmse_position"]
+
+
+def test_a_flight_that_leaves_the_envelope_between_two_solves_ends_the_same(monkeypatch):
+    # a tilt limit the circle's entry exceeds; the first excess falls on a quiet tick
+    scenario = quadmpc.load_scenario(
+        "thesis-fig-4.13", {"duration": 12.0, "plant.max_tilt": "2 deg"}
+    )
+    together = _flight(scenario)
+    assert together.termination is Termination.DIVERGED
+    assert round(together.t[-1] * 100) % 10 != 0  # between two loop ticks (10 Hz)
+    _tick_by_tick(monkeypatch)
+    _same(together, _flight(scenario))
+
+
+class _NaNFrom:
+    """No disturbance, then NaN from ``t0`` on: the plant's state stops being finite."""
+
+    def __init__(self, t0: float) -> None:
+        self.t0 = t0
+
+    def sample(self, t, rng):
+        t = np.asarray(t, dtype=float)
+        out = np.zeros((t.size, 6))
+        out[t >= self.t0] = np.nan
+        return out
+
+
+@pytest.mark.parametrize("t0", [2.0345, 2.02999, 1.99999])
+def test_a_plant_state_that_stops_being_finite_between_two_solves_ends_the_same(monkeypatch, t0):
+    # mid-tick and at the first step of a quiet tick, at the first step of a loop tick
+    scenario = quadmpc.load_scenario("thesis-fig-4.13", {"duration": 4.0})
+    together = _flight(scenario, disturbances=[_NaNFrom(t0)])
+    assert together.termination is Termination.NON_FINITE
+    _tick_by_tick(monkeypatch)
+    _same(together, _flight(scenario, disturbances=[_NaNFrom(t0)]))
+
+
+def test_an_observer_that_raises_on_a_quiet_tick_ends_the_run_as_a_controller_error(circle):
+    controller = circle.make_controller()
+
+    def observe(times, states, accel_out):
+        raise RuntimeError("a bug")
+
+    controller.observe = observe  # type: ignore[method-assign]
+    result = simulate(
+        circle.make_plant(), controller, circle.make_reference(), duration=2.0, seed=1
+    )
+    assert result.termination is Termination.CONTROLLER_ERROR
+    assert result.message == "controller raised at t = 0.010 s: RuntimeError: a bug"
+
+
+def test_which_ticks_a_controller_counts_quiet():
+    settings = ControllerSettings.thesis("siso", estimator="eso")
+    controller = build_controller(THESIS, settings)
+    ref = quadmpc.load_scenario("thesis-fig-4.13").make_reference()
+    x0 = np.zeros(12)
+    x0[0:3] = ref.initial_position
+    controller.reset(x0, 0.0)
+    controller.update(0.0, x0, ref)  # every loop solves at 0: the next at 0.1 s
+    times = np.arange(1, 30) * 0.01
+    assert controller.quiet_ticks(times) == 9  # 0.01 … 0.09 s
+    assert controller.quiet_ticks(times[9:]) == 0  # from 0.1 s
+    lagged = build_controller(THESIS.replace(motor_time_constant=0.02), settings)
+    lagged.reset(x0, 0.0)
+    lagged.update(0.0, x0, ref)
+    assert lagged.quiet_ticks(times) == 0  # its rotor model's input changes at every tick
+
+
+def test_which_plants_merge_steps_and_that_merging_is_exact():
+    assert Plant(THESIS).merges_steps
+    assert not Plant(THESIS, [MotorFault(rotor=1, efficiency=0.5, t0=1.0)]).merges_steps
+    assert not Plant(THESIS.replace(motor_time_constant=0.02)).merges_steps
+    assert not Plant(THESIS.replace(motor_delay=0.002)).merges_steps
+    plant = Plant(THESIS)
+    w0 = plant.start(0.001)
+    x0 = np.zeros(12)
+    x0[6:9] = 0.1, -0.05, 0.3
+    rng = np.random.default_rng(3)
+    d = rng.normal(size=(30, 6))
+    w_cmd = np.clip(w0 + rng.normal(scale=0.05, size=4), 0.0, 1.0)
+    x_one, w_one, U_one = np.empty((30, 12)), np.empty((30, 4)), np.empty((30, 4))
+    assert plant.advance(0.0, x0, w0, w_cmd, d, 0.001, x_one, w_one, U_one) == 30
+    x_two, w_two, U_two = np.empty((30, 12)), np.empty((30, 4)), np.empty((30, 4))
+    plant.advance(0.0, x0, w0, w_cmd, d[:13], 0.001, x_two[:13], w_two[:13], U_two[:13])
+    plant.advance(
+        0.013, x_two[12], w_two[12], w_cmd, d[13:], 0.001, x_two[13:], w_two[13:], U_two[13:]
+    )
+    for a, b in ((x_one, x_two), (w_one, w_two), (U_one, U_two)):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_a_controller_without_quiet_ticks_is_ticked_one_at_a_time(circle, monkeypatch):
+    # the simulator asks only a controller that is Observing
+    assert not isinstance(object(), Observing)
+    calls = []
+    monkeypatch.setattr(simulator_module, "_first_outside", lambda *a: calls.append(a))
+    scenario = quadmpc.load_scenario("crazyflie-circle", {"duration": 1.0})
+    assert _flight(scenario).termination is Termination.COMPLETED
+    assert calls == []  # its loops tick at every base tick, its sensors have their rates
