@@ -77,11 +77,14 @@ def test_the_thesis_eso_controller_runs_its_quiet_ticks_together(circle, monkeyp
     assert calls == [9] * 120
 
 
-def test_quiet_ticks_together_are_the_flight_ticked_one_at_a_time(circle, monkeypatch):
+@pytest.mark.parametrize("name", ["thesis-fig-4.13", "noisy-circle", "dryden-circle"])
+def test_quiet_ticks_together_are_the_flight_ticked_one_at_a_time(name, monkeypatch):
+    # ideal sensors; sensors with their own rates, delays and noise; turbulence
+    scenario = quadmpc.load_scenario(name, {"duration": 12.0})
     seen: dict[str, list[float]] = {"together": [], "one": []}
-    together = _flight(circle, progress=seen["together"].append)
+    together = _flight(scenario, progress=seen["together"].append)
     _tick_by_tick(monkeypatch)
-    one = _flight(circle, progress=seen["one"].append)
+    one = _flight(scenario, progress=seen["one"].append)
     _same(together, one)
     assert seen["together"] == seen["one"] and len(seen["one"]) > 100
     assert together.metrics["rmse_position"] == one.metrics["rmse_position"]
@@ -176,11 +179,14 @@ def test_which_plants_merge_steps_and_that_merging_is_exact():
         np.testing.assert_array_equal(a, b)
 
 
-def test_a_controller_without_quiet_ticks_is_ticked_one_at_a_time(circle, monkeypatch):
-    # the simulator asks only a controller that is Observing
-    assert not isinstance(object(), Observing)
+def test_a_controller_that_is_not_observing_is_ticked_one_at_a_time(monkeypatch):
+    # a baseline on the thesis circle: a plant whose steps merge, but no quiet ticks to ask for
     calls = []
     monkeypatch.setattr(simulator_module, "_first_outside", lambda *a: calls.append(a))
-    scenario = quadmpc.load_scenario("crazyflie-circle", {"duration": 1.0})
+    scenario = quadmpc.load_scenario(
+        "thesis-fig-4.13", {"duration": 1.0, "controller.architecture": "pid"}
+    )
+    assert not isinstance(scenario.make_controller(), Observing)
+    assert scenario.make_plant().merges_steps
     assert _flight(scenario).termination is Termination.COMPLETED
-    assert calls == []  # its loops tick at every base tick, its sensors have their rates
+    assert calls == []

@@ -520,9 +520,9 @@ def _simulate(
     last = filled = 0  # plant step of the last valid state; steps with a command logged
     # Ticks at which the controller would only advance its observers run together: the
     # plant over all of them in one call, the observers in one (the same flight, bit for
-    # bit; see Controller). Not with sensors of their own: they are read tick by tick.
+    # bit; see Controller).
     observing = controller if isinstance(controller, Observing) else None
-    together = observing if sampler is None and plant.merges_steps else None
+    together = observing if plant.merges_steps else None
     j = k = 0  # the controller call and its plant step
     try:
         while k < n_steps:
@@ -623,8 +623,14 @@ def _simulate(
                 ran = q + 1 if q < full else full + 1 if done < n else quiet  # tick by tick
                 accel = np.empty((ran, 6))
                 p1 = time.perf_counter()
-                try:
-                    states = np.ascontiguousarray(x[i : i + ran * per_tick : per_tick])
+                try:  # the measurements after the plant's steps: they read none later
+                    states = (
+                        np.ascontiguousarray(x[i : i + ran * per_tick : per_tick])
+                        if sampler is None
+                        else np.array(
+                            [sampler.measure(k + per_tick * q, x, base) for q in range(ran)]
+                        )
+                    )
                     together.observe(times[:ran], states, accel)
                 except Exception as exc:  # as a controller failure tick by tick
                     termination = Termination.CONTROLLER_ERROR
