@@ -10,7 +10,7 @@ import pytest
 
 import quadmpc
 from quadmpc.control import ControllerSettings, build_controller
-from quadmpc.control.base import Observing
+from quadmpc.control.base import Health, Observing
 from quadmpc.model import MotorFault
 from quadmpc.result import Termination
 from quadmpc.simulation import Plant, simulate
@@ -190,3 +190,32 @@ def test_a_controller_that_is_not_observing_is_ticked_one_at_a_time(monkeypatch)
     assert scenario.make_plant().merges_steps
     assert _flight(scenario).termination is Termination.COMPLETED
     assert calls == []
+
+
+def test_a_controller_that_counts_more_quiet_ticks_than_it_was_asked_about_is_held_to_them(
+    circle, monkeypatch
+):
+    # the simulator asks about the ticks that fit its buffers and the run, no more
+    asked = []
+    real = type(circle.make_controller()).quiet_ticks
+
+    def quiet_ticks(self, times):
+        asked.append(len(times))
+        return real(self, times) + 10**6
+
+    monkeypatch.setattr(type(circle.make_controller()), "quiet_ticks", quiet_ticks)
+    scenario = quadmpc.load_scenario("thesis-fig-4.13", {"duration": 0.5})
+    result = _flight(scenario)
+    assert result.termination is Termination.COMPLETED and result.t[-1] == pytest.approx(0.5)
+    assert asked == [49]  # after the first tick: every other tick taken as quiet
+
+
+def test_ticks_are_not_run_together_while_the_controller_flies_to_a_target(circle, monkeypatch):
+    # the envelope then measures the distance to the controller's target, tick by tick
+    calls = []
+    monkeypatch.setattr(simulator_module, "_first_outside", lambda *a: calls.append(a))
+    target = Health("degraded", "a test", np.array([0.0, 0.0, 1.0]))
+    monkeypatch.setattr(type(circle.make_controller()), "health", property(lambda self: target))
+    scenario = quadmpc.load_scenario("thesis-fig-4.13", {"duration": 1.0})
+    result = _flight(scenario)
+    assert result.termination is Termination.DEGRADED and calls == []

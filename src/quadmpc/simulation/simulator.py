@@ -597,7 +597,7 @@ def _simulate(
             if progress is not None and j % report_every == 0:
                 progress(k / n_steps)
             j, k = j + 1, k + per_tick
-            if together is None:
+            if together is None or health.target is not None:
                 continue
             # the ticks from the next one that fit the run and the window (see above)
             i = k - base
@@ -605,7 +605,7 @@ def _simulate(
             quiet = 0
             if fit > 1:
                 times = (k + per_tick * np.arange(fit)) * dt  # as k * dt, tick by tick
-                quiet = together.quiet_ticks(times)
+                quiet = min(together.quiet_ticks(times), fit)
             if quiet > 1:
                 n = quiet * per_tick
                 c0 = time.perf_counter()
@@ -628,7 +628,7 @@ def _simulate(
                         np.ascontiguousarray(x[i : i + ran * per_tick : per_tick])
                         if sampler is None
                         else np.array(
-                            [sampler.measure(k + per_tick * q, x, base) for q in range(ran)]
+                            [sampler.measure(k + per_tick * r, x, base) for r in range(ran)]
                         )
                     )
                     together.observe(times[:ran], states, accel)
