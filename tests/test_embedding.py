@@ -83,9 +83,9 @@ def _hover_start(ref):
     return x0
 
 
-def test_a_missed_loop_tick_is_refused_after_ticks_where_no_loop_was_due():
-    # Without an observer the base period is the inner loops' 0.1 s; between two of their
-    # ticks update() skips the loops' schedules, not the check of a tick it went past.
+def test_a_missed_loop_tick_is_refused_after_calls_between_ticks():
+    # Without an observer the base period is the inner loops' 0.1 s: calls at its
+    # divisors solve nothing, a call past the tick at 0.2 s is refused.
     ctrl = build_controller(THESIS, ControllerSettings.thesis("siso", estimator="none"))
     ref = _circle()
     x0 = _hover_start(ref)

@@ -139,21 +139,29 @@ def test_an_observer_that_raises_on_a_quiet_tick_ends_the_run_as_a_controller_er
     assert result.message == "controller raised at t = 0.010 s: RuntimeError: a bug"
 
 
-def test_which_ticks_a_controller_counts_quiet():
+def test_until_when_a_controller_is_quiet():
     settings = ControllerSettings.thesis("siso", estimator="eso")
     controller = build_controller(THESIS, settings)
     ref = quadmpc.load_scenario("thesis-fig-4.13").make_reference()
     x0 = np.zeros(12)
     x0[0:3] = ref.initial_position
     controller.reset(x0, 0.0)
+    assert controller.quiet_until() == -np.inf  # before the first update: not known
     controller.update(0.0, x0, ref)  # every loop solves at 0: the next at 0.1 s
-    times = np.arange(1, 30) * 0.01
-    assert controller.quiet_ticks(times) == 9  # 0.01 … 0.09 s
-    assert controller.quiet_ticks(times[9:]) == 0  # from 0.1 s
+    assert 0.09 < controller.quiet_until() < 0.1
+    for t in np.arange(1, 10) * 0.01:  # quiet: observers only
+        controller.update(t, x0, ref)
+        assert 0.09 < controller.quiet_until() < 0.1
+    controller.update(0.1, x0, ref)  # the inner loops' tick; the outer loops' at 0.3 s
+    assert 0.19 < controller.quiet_until() < 0.2
     lagged = build_controller(THESIS.replace(motor_time_constant=0.02), settings)
     lagged.reset(x0, 0.0)
     lagged.update(0.0, x0, ref)
-    assert lagged.quiet_ticks(times) == 0  # its rotor model's input changes at every tick
+    assert lagged.quiet_until() == -np.inf  # its rotor model's input changes at every tick
+    busy = build_controller(THESIS, ControllerSettings.thesis("siso", estimator="none"))
+    busy.reset(x0, 0.0)
+    busy.update(0.0, x0, ref)
+    assert busy.quiet_until() == -np.inf  # its inner loops tick at every base tick (0.1 s)
 
 
 def test_which_plants_merge_steps_and_that_merging_is_exact():
@@ -192,22 +200,21 @@ def test_a_controller_that_is_not_observing_is_ticked_one_at_a_time(monkeypatch)
     assert calls == []
 
 
-def test_a_controller_that_counts_more_quiet_ticks_than_it_was_asked_about_is_held_to_them(
-    circle, monkeypatch
-):
-    # the simulator asks about the ticks that fit its buffers and the run, no more
-    asked = []
-    real = type(circle.make_controller()).quiet_ticks
-
-    def quiet_ticks(self, times):
-        asked.append(len(times))
-        return real(self, times) + 10**6
-
-    monkeypatch.setattr(type(circle.make_controller()), "quiet_ticks", quiet_ticks)
+def test_a_controller_quiet_far_ahead_runs_only_the_ticks_that_fit_the_run(monkeypatch):
+    # a quiet time beyond the run (a controller whose loops never tick) ends at the run's end
     scenario = quadmpc.load_scenario("thesis-fig-4.13", {"duration": 0.5})
+    seen = []
+    real = type(scenario.make_controller()).observe
+
+    def observe(self, times, states, accel_out):
+        seen.append(times.copy())
+        return real(self, times, states, accel_out)
+
+    monkeypatch.setattr(type(scenario.make_controller()), "quiet_until", lambda self: np.inf)
+    monkeypatch.setattr(type(scenario.make_controller()), "observe", observe)
     result = _flight(scenario)
     assert result.termination is Termination.COMPLETED and result.t[-1] == pytest.approx(0.5)
-    assert asked == [49]  # after the first tick: every other tick taken as quiet
+    np.testing.assert_array_equal(np.concatenate(seen), np.arange(10, 500, 10) * 0.001)
 
 
 def test_ticks_are_not_run_together_while_the_controller_flies_to_a_target(circle, monkeypatch):

@@ -145,6 +145,8 @@ class QuadController(ABC):
         self.periods += list(self.estimator.periods)
         self.periods += list(self.faults.periods if self.faults else ())
         self.base_period = base_period(self.periods)
+        # whether some base ticks find no loop due (the loops are all slower than it)
+        self._rests = all(s.period > self.base_period for s in self._schedules)
         self._w0 = quad.hover()[1]
         self._demand = self.quad.M @ self._w0  # the loops' latest body inputs
         self._hold(self._w0, 0.0)
@@ -217,21 +219,21 @@ class QuadController(ABC):
         due = [loop for loop in self._inner if loop.schedule.due(t)]
         if due:
             self._solve_inner(due, t, x, reference)
-        # Their schedules change only in due() and reset(): until the earliest of their
-        # quiet times, every due() would return False at once.
-        self._loops_quiet = min(s.quiet_until for s in self._schedules)
+        if self._rests:  # their schedules change only in due() and reset(): until the
+            # earliest of their quiet times, every due() would return False at once
+            self._loops_quiet = min([s.quiet_until for s in self._schedules])
         return self.command
 
-    def quiet_ticks(self, times: np.ndarray) -> int:
-        """How many of the next update times ``times`` (increasing), from the first, would
-        only advance the observers: no loop due, no fault manager, a rotor model without
-        lag (its input then holds). :meth:`observe` runs those updates at once."""
+    def quiet_until(self) -> float:
+        """A time before which every update would only advance the observers: no loop
+        due, no fault manager, a rotor model without lag (its input then holds);
+        :meth:`observe` runs such updates at once."""
         if self.faults or self.rotors.tau != 0:
-            return 0
-        return int(np.searchsorted(times, self._loops_quiet))  # the times before it
+            return -math.inf
+        return self._loops_quiet
 
     def observe(self, times: np.ndarray, states: np.ndarray, accel_out: np.ndarray) -> None:
-        """:meth:`update` at each of the times :meth:`quiet_ticks` counted, at the
+        """:meth:`update` at each of the times (before :meth:`quiet_until`) at the
         measured states (rows): the observers advance (the estimate after each update in
         the rows of ``accel_out``), the command stays."""
         self.rotors.advance(float(times[-1]))  # no lag: only its clock

@@ -203,18 +203,19 @@ class Controller(Protocol):
 
 @runtime_checkable
 class Observing(Protocol):
-    """A :class:`Controller` that can tell which of its next updates would only advance its
-    observers (the command unchanged), and run those at once: the simulator then advances
-    the plant over such ticks in one call (:class:`~quadmpc.control.architectures.QuadController`).
-    """
+    """A :class:`Controller` that can tell until when its updates would only advance its
+    observers (the command unchanged), and run such updates at once: the simulator then
+    advances the plant over those ticks in one call
+    (:class:`~quadmpc.control.architectures.QuadController`)."""
 
-    def quiet_ticks(self, times: np.ndarray) -> int:
-        """How many of the next update times ``times`` (increasing), from the first, would
-        leave the command as it is and only advance the observers."""
+    def quiet_until(self) -> float:
+        """A time before which every update would leave the command as it is and only
+        advance the observers (``-inf``: none)."""
 
     def observe(self, times: np.ndarray, states: np.ndarray, accel_out: np.ndarray) -> None:
-        """Those updates at the measured states (rows), the disturbance estimate after each
-        in the rows of ``accel_out``."""
+        """The updates at ``times`` (increasing, before :meth:`quiet_until`) at the
+        measured states (rows), the disturbance estimate after each in the rows of
+        ``accel_out``."""
 
 
 def base_period(periods: list[float]) -> float:

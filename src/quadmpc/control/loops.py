@@ -142,7 +142,15 @@ class Schedule:
     ticks missed, or a tick served later than its time, is an incompatible call period: in
     ``strict`` mode it raises :class:`~quadmpc.errors.TimingError`; otherwise it ticks at
     the latest due ``k`` and counts the ticks it had to skip in :attr:`skipped`.
+
+    Attributes
+    ----------
+    quiet_until : float
+        A time before which :meth:`due` is surely false (``-inf`` far from ``t0``); read
+        only.
     """
+
+    quiet_until: float
 
     def __init__(self, period: float, owner: str, *, strict: bool = True) -> None:
         self.period = period
@@ -163,12 +171,7 @@ class Schedule:
         period before the next tick, which the rounding :meth:`due` allows
         (``1e-9·max(1, |t|)`` of a period) cannot reach below ``|t| = 10⁵`` s."""
         quiet = self.t0 + (self.count - 1e-3) * self.period
-        self._quiet_until = quiet if max(abs(self.t0), abs(quiet)) < 1e5 else -math.inf
-
-    @property
-    def quiet_until(self) -> float:
-        """A time before which :meth:`due` is surely false (``-inf`` far from ``t0``)."""
-        return self._quiet_until
+        self.quiet_until = quiet if max(abs(self.t0), abs(quiet)) < 1e5 else -math.inf
 
     def on_tick(self, t: float) -> bool:
         """Whether ``t`` is the time of the last tick served, to the rounding :meth:`due`
@@ -178,7 +181,7 @@ class Schedule:
 
     def due(self, t: float) -> bool:
         """True (and the tick is consumed) when a tick time not yet served has been reached."""
-        if t < self._quiet_until:  # well before the next tick
+        if t < self.quiet_until:  # well before the next tick
             return False
         phase = (t - self.t0) / self.period
         reach = phase + _TICK_EPS * max(1.0, abs(t))

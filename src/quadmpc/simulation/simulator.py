@@ -599,13 +599,14 @@ def _simulate(
             j, k = j + 1, k + per_tick
             if together is None or health.target is not None:
                 continue
-            # the ticks from the next one that fit the run and the window (see above)
+            until = together.quiet_until()
+            if not k * dt < until:  # the next tick is not quiet
+                continue
+            # the quiet ticks from the next one that fit the run and the window (see above)
             i = k - base
             fit = min((n_steps - k) // per_tick, (rows - per_tick - i - 1) // per_tick + 1)
-            quiet = 0
-            if fit > 1:
-                times = (k + per_tick * np.arange(fit)) * dt  # as k * dt, tick by tick
-                quiet = min(together.quiet_ticks(times), fit)
+            times = (k + per_tick * np.arange(fit)) * dt  # as k * dt, tick by tick
+            quiet = int(np.searchsorted(times, until))  # the times before it
             if quiet > 1:
                 n = quiet * per_tick
                 c0 = time.perf_counter()
