@@ -349,7 +349,12 @@ def simulate(
         The simulated vehicle (a :class:`Plant`, or parameters / a model without faults).
     controller
         Any :class:`~quadmpc.control.Controller`; it is reset at ``x0`` and ``t = 0`` and
-        called at every multiple of its ``base_period``.
+        called at every multiple of its ``base_period``. Where it is also
+        :class:`~quadmpc.control.base.Observing` and the plant's steps merge
+        (:attr:`Plant.merges_steps`), the calls before its :meth:`quiet_until
+        <quadmpc.control.base.Observing.quiet_until>` run at once: the plant over them in
+        one call, then the sensors and its :meth:`observe
+        <quadmpc.control.base.Observing.observe>` (the same flight, bit for bit).
     reference
         Any :class:`~quadmpc.references.ReferenceLike`.
     duration
