@@ -525,9 +525,8 @@ def _simulate(
     last = filled = 0  # plant step of the last valid state; steps with a command logged
     # Ticks at which the controller would only advance its observers run together: the
     # plant over all of them in one call, the observers in one (the same flight, bit for
-    # bit; see Controller).
-    observing = controller if isinstance(controller, Observing) else None
-    together = observing if plant.merges_steps else None
+    # bit; see Observing).
+    together = controller if plant.merges_steps and isinstance(controller, Observing) else None
     j = k = 0  # the controller call and its plant step
     try:
         while k < n_steps:
