@@ -145,7 +145,9 @@ def test_mix_is_exact_inside_the_polytope_for_every_mixer():
         w = rng.uniform(a.lo + 0.01, a.hi - 0.01, 4)
         got, sat = a.mix(a.M @ w, mixer)
         np.testing.assert_allclose(got, w, atol=1e-12)
-        assert not sat.any()
+        assert not sat.any() and sat.shape == (4,) and sat.dtype == bool
+        with pytest.raises(ValueError, match="read-only"):  # one array shared by every
+            sat[0] = True  # exact mix: nobody may change it
 
 
 def test_hover_check_follows_the_rotor_arithmetic():

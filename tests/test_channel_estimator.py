@@ -115,3 +115,22 @@ def test_a_compiled_bank_tick_is_the_banks_checked_update(name, overrides):
     est.update(6 * est.schedule.period, x, U)
     assert est.skipped == 1
     np.testing.assert_array_equal(est._bank.estimate, before)
+
+
+def test_an_estimator_never_reset_ticks_into_its_own_estimates():
+    """Built and updated without a reset, the compiled tick writes the estimates the
+    estimator shows (those it was built with); after a reset, the new ones."""
+    est = load_scenario("crazyflie-circle").make_controller().estimator
+    rng = np.random.default_rng(5)
+    assert np.isnan(est.accel).all()
+    for k in range(3):
+        est.update(k * est.schedule.period, rng.standard_normal(12) * 0.1, rng.random(4))
+    assert np.isfinite(est.accel[est._acc]).all()
+    np.testing.assert_array_equal(est._accel0[est._acc], est.accel[est._acc])
+    before = est.accel
+    est.reset(0.0, np.zeros(12), np.zeros(4))
+    assert est.accel is not before and not est.accel[est._acc].any()
+    for k in range(3):
+        est.update(k * est.schedule.period, rng.standard_normal(12) * 0.1, rng.random(4))
+    assert np.isfinite(est.accel[est._acc]).all() and est.accel[est._acc].any()
+    np.testing.assert_array_equal(est._accel0[est._acc], est.accel[est._acc])

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import quadmpc
 from quadmpc.control import ControllerSettings, build_controller
@@ -226,3 +228,28 @@ def test_ticks_are_not_run_together_while_the_controller_flies_to_a_target(circl
     scenario = quadmpc.load_scenario("thesis-fig-4.13", {"duration": 1.0})
     result = _flight(scenario)
     assert result.termination is Termination.DEGRADED and calls == []
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    k=st.integers(0, 10**7),
+    per_tick=st.integers(1, 100),
+    dt=st.sampled_from([1e-3, 5e-4, 1e-4, 2e-3, 0.01, 1 / 3000]),
+    ahead=st.floats(-1.0, 1e4, allow_nan=False),
+    fit=st.integers(0, 300),
+)
+def test_the_quiet_ticks_counted_are_the_tick_times_before_the_quiet_time(
+    k, per_tick, dt, ahead, fit
+):
+    """The count of ticks run together is that of the tick times, computed as the simulator
+    computes them, before the controller's quiet time (numpy's sorted search of them all)."""
+    until = (k + per_tick * ahead) * dt
+    times = (k + per_tick * np.arange(fit)) * dt
+    want = int(np.searchsorted(times, until))
+    assert simulator_module._ticks_before(k, per_tick, dt, until, fit) == want
+    # at a quiet time that is a tick time itself, that tick is not before it
+    if fit:
+        j = fit // 2
+        assert simulator_module._ticks_before(k, per_tick, dt, times[j], fit) == int(
+            np.searchsorted(times, times[j])
+        )

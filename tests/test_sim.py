@@ -301,6 +301,30 @@ def test_a_held_reference_is_the_reference_at_the_tick_time_from_the_cache():
     np.testing.assert_array_equal(off_grid, reference.sample(np.full(loop.horizon, 0.05)).pos)
 
 
+def test_a_preview_column_is_that_column_of_the_field_contiguous():
+    # what a single-output loop solves for: (N, 1), C-contiguous (the solve's kernel reads
+    # it without a copy), equal to the field's column, across refills, held or previewed
+    from quadmpc.control.preview import PreviewCache
+
+    reference = quadmpc.load_scenario("thesis-fig-4.13").make_reference()
+    cache = PreviewCache(0.1, 30, chunk=7)
+    for k in (0, 1, 6, 7, 8, 250, 3):
+        for col in (0, 1, 2):
+            for way in (cache.window_field, cache.held):
+                got, whole = way(reference, k, "pos", col), way(reference, k, "pos")
+                assert got.shape == (30, 1) and got.flags.c_contiguous
+                np.testing.assert_array_equal(got, whole[:, col, None])
+    for preset in ("thesis-fig-4.13", "thesis-fig-4.13-preview"):
+        ctrl = quadmpc.load_scenario(preset).make_controller()
+        loop = ctrl.loops["z"]
+        ctrl.reset(np.zeros(12), 0.0)
+        assert loop.schedule.due(0.0)
+        for t in (0.0, 0.05):  # on the loop's grid, and off it (sampled directly)
+            got = ctrl._preview(reference, t, loop, "pos", 2)
+            assert got.shape == (loop.horizon, 1) and got.flags.c_contiguous
+            np.testing.assert_array_equal(got, ctrl._preview(reference, t, loop, "pos")[:, 2, None])
+
+
 def test_a_plan_is_held_at_the_times_asked_from_its_last_tick():
     # plan_at: row floor((t − last tick)/Ts + 1e-9) of the plan, clamped to its rows
     ctrl = quadmpc.load_scenario("thesis-fig-4.13").make_controller()
@@ -340,11 +364,12 @@ def test_the_siso_tilt_references_are_the_outer_plans_held_and_turned_to_the_hea
 def test_a_lagged_loop_starts_from_the_plant_states_and_the_delivered_inputs():
     # the lean closed-loop solve of a loop with the rotor lag as a state gives the input
     # the checked solve() gives from [x[state_index], delivered[lagged]] and [d, 0]
+    # (the x loop has no lag states: its start is x[state_index] alone)
     ctrl = quadmpc.load_scenario("crazyflie-circle").make_controller()
     rng = np.random.default_rng(3)
-    for name in ("theta", "z"):
+    for name in ("theta", "z", "x"):
         loop = ctrl.loops[name]
-        assert loop._lagged, name
+        assert bool(loop._lagged) == (name != "x"), name
         n = len(loop.model.states)
         x = rng.normal(0.0, 0.05, 12)
         delivered = loop.model.u_trim * (1.0 + rng.normal(0.0, 0.1, loop.model.u_trim.size))
@@ -356,7 +381,7 @@ def test_a_lagged_loop_starts_from_the_plant_states_and_the_delivered_inputs():
         loop.mpc.reset()
         want = loop.mpc.solve(start, ref, np.concatenate([d, np.zeros(len(loop._lagged))]))
         np.testing.assert_allclose(got, want.u0, rtol=1e-12, atol=1e-15)
-        np.testing.assert_array_equal(loop._d_lagged[n:], 0.0)
+        np.testing.assert_array_equal(loop._d_full[n:], 0.0)
 
 
 def test_held_rotor_commands_are_clipped_to_the_limits_and_never_non_finite():
@@ -617,3 +642,41 @@ def test_ctrl_c_returns_the_partial_run(monkeypatch):
     assert "interrupted at t = 1.000 s" in r.message
     assert r.t[-1] == pytest.approx(1.0) and len(r.x) == len(r.U) == len(r.t)
     assert np.all(np.isfinite(r.x))
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    period=st.sampled_from([0.01, 0.1, 0.3, 1 / 30, 0.05]),
+    t0=st.sampled_from([0.0, 0.2, 7.5, -1.0]),
+    sub=st.integers(1, 10),
+    gaps=st.lists(st.integers(0, 25), min_size=1, max_size=40),
+    strict=st.booleans(),
+)
+def test_a_schedule_ticks_at_its_grid_and_refuses_or_counts_what_it_misses(
+    period, t0, sub, gaps, strict
+):
+    """Calls at ``t0 + (n/sub)·period`` for increasing ``n``: a call is due when it reaches
+    a tick not yet served (index ``n // sub``); one that passed a tick unserved, or serves
+    its tick off the tick time, raises when strict and counts the ticks passed otherwise."""
+    from quadmpc.control.loops import Schedule
+
+    s = Schedule(period, "loop 'q'", strict=strict)
+    s.reset(t0)
+    served, skipped, n = 0, 0, -1
+    for gap in gaps:
+        n += gap + 1
+        t = t0 + n * (period / sub)
+        k = n // sub
+        if k < served:
+            assert not s.due(t)
+            continue
+        if strict and (k > served or n % sub):
+            with pytest.raises(TimingError, match=r"loop 'q' \(period .*\) was due at t = "):
+                s.due(t)
+            return
+        assert s.due(t)
+        skipped += k - served
+        served = k + 1
+        assert (s.count, s.skipped) == (served, skipped)
+        assert s.last_tick == pytest.approx(t0 + k * period, abs=1e-12)
+        assert s.quiet_until < t0 + served * period and not s.due(t)

@@ -355,3 +355,63 @@ def test_plan_is_valid_until_the_next_call(loops):
     mpc.step(np.array([0.05, 0.1]), loop.r)
     np.testing.assert_array_equal(u0, first)
     assert not np.shares_memory(u0, mpc.plan)
+
+
+# ------------------------------------------------------------------ gathered start
+@pytest.mark.parametrize("name", ["pitch", "x", "inner", "outer"])
+@pytest.mark.parametrize("lagged", [0, 1, 2])
+def test_step_gathered_is_step_on_the_gathered_state_and_disturbance(loops, name, lagged):
+    """``step_gathered(x, index, extra, extra_index, d, …)`` is ``step`` at
+    ``[x[index]; extra[extra_index]]`` with ``[d; 0]`` (the last ``lagged`` states taken
+    from ``extra``), tick after tick and through a non-finite state's fallback; both
+    vectors are left in the caller's buffers."""
+    loop = loops[name]
+    n = loop.x0.size
+    lagged = min(lagged, n - 1)
+    kw = loop.kwargs()
+    gathered, plain = LinearMPC(**kw), LinearMPC(**kw)
+    rng = np.random.default_rng(lagged)
+    index = rng.permutation(n + 3)[: n - lagged].astype(np.intp)  # x has 3 more entries
+    extra_index = rng.permutation(5)[:lagged].astype(np.intp)
+    start, d_full = np.full(n, np.nan), np.full(n, np.nan)
+    d0 = np.zeros(n) if loop.d is None else loop.d
+    for k in range(12):
+        want_x = loop.x0 * (1.0 + 0.05 * k) + 0.01 * rng.standard_normal(n)
+        want_d = np.concatenate([d0[: n - lagged], np.zeros(lagged)])
+        want_d[: n - lagged] += 1e-4 * rng.standard_normal(n - lagged)
+        if k == 7:
+            want_x[0] = np.nan
+        x, extra = rng.standard_normal(n + 3), rng.standard_normal(5)
+        x[index], extra[extra_index] = want_x[: n - lagged], want_x[n - lagged :]
+        d = want_d[: n - lagged].copy()
+        u0 = gathered.step_gathered(x, index, extra, extra_index, d, loop.r, start, d_full)
+        want = plain.step(want_x, loop.r, want_d)
+        np.testing.assert_array_equal(start, want_x)
+        np.testing.assert_array_equal(d_full, want_d)
+        np.testing.assert_array_equal(u0, want)
+        np.testing.assert_array_equal(gathered.plan, plain.plan)
+        assert (gathered.status, gathered.fallback) == (plain.status, plain.fallback)
+        assert gathered.iterations == plain.iterations
+    assert gathered.fallback_count == plain.fallback_count == 1
+
+
+def test_step_gathered_rejects_mismatched_sizes_without_writing(loops):
+    loop = loops["pitch"]  # two states, one input
+    mpc = LinearMPC(**loop.kwargs())
+    mpc.step(loop.x0, loop.r)
+    plan = mpc.plan.copy()
+    x, index, none = (
+        np.array([0.1, 0.2, 0.3]),
+        np.array([0, 2], dtype=np.intp),
+        np.zeros(0, np.intp),
+    )
+    good = (x, index, x, none, np.zeros(2), loop.r, np.zeros(2), np.zeros(2))
+    for at, bad in [(4, np.zeros(1)), (6, np.zeros(3)), (7, np.zeros(1)), (3, np.array([1]))]:
+        args = list(good)
+        args[at] = bad
+        start, d_full = args[6].copy(), args[7].copy()
+        with pytest.raises(ShapeError, match="step: array sizes"):
+            mpc.step_gathered(*args)
+        np.testing.assert_array_equal(args[6], start)
+        np.testing.assert_array_equal(args[7], d_full)
+    np.testing.assert_array_equal(mpc.plan, plan)

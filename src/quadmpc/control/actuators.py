@@ -27,6 +27,12 @@ class RotorModel:
     quad : Quadrotor
         The controller's model of the vehicle (its τ, limits and mixing; the mixing
         changes with :meth:`set_mixing`).
+
+    Attributes
+    ----------
+    w, U : numpy.ndarray, shape (4,)
+        What the rotors deliver now (normalized ``ω²``) and the body inputs it makes, read
+        only (replaced, never changed in place, as the model ages).
     """
 
     def __init__(self, quad: Quadrotor) -> None:
@@ -37,21 +43,16 @@ class RotorModel:
 
     def reset(self, w: np.ndarray, t: float) -> None:
         """The rotors deliver ``w`` at time ``t`` and are commanded to keep it."""
-        self._w = np.clip(np.asarray(w, dtype=float), self._lo, self._hi)
-        self._root = self._root_cmd = np.sqrt(self._w)  # normalized speeds √w, √w_cmd
+        self.w = np.clip(np.asarray(w, dtype=float), self._lo, self._hi)
+        self._root = self._root_cmd = np.sqrt(self.w)  # normalized speeds √w, √w_cmd
         self._t = t
-        self.U = self._M @ self._w
-
-    @property
-    def w(self) -> np.ndarray:
-        """What the rotors deliver now (normalized ``ω²``)."""
-        return self._w
+        self.U = self._M @ self.w
 
     def set_mixing(self, M: np.ndarray) -> None:
         """Deliver through the mixing ``M`` from now on (a known or detected rotor fault:
         the effective mixing of :class:`~quadmpc.control.allocation.RotorAllocation`)."""
         self._M = M
-        self.U = M @ self._w
+        self.U = M @ self.w
 
     def advance(self, t: float) -> None:
         """Age the model to time ``t`` under the command held since the last one."""
@@ -61,13 +62,13 @@ class RotorModel:
         self._t = t
         if self.tau == 0:
             return
-        self._root, self._w, self.U = _aged(self._root, self._root_cmd, dt / self.tau, self._M)
+        self._root, self.w, self.U = _aged(self._root, self._root_cmd, dt / self.tau, self._M)
 
     def command(self, w: np.ndarray, t: float) -> None:
         """A new command at time ``t`` (already within the limits)."""
         self.advance(t)
         if self.tau == 0:
-            self._w = w
+            self.w = w
             self.U = self._M @ w
         else:
             self._root_cmd = np.sqrt(w)

@@ -325,7 +325,7 @@ class RotorAllocation:
             return w, np.abs(self.M @ w - U) > 1e-9 * self._half
         deliverable, exact = _exact_mix(self.M_inv, U, self.lo, self.hi, self._tol)
         if deliverable:
-            return exact, np.zeros(4, dtype=bool)
+            return exact, _NONE_CLIPPED
         if mixer == "clip":
             w = np.clip(exact, self.lo, self.hi)
             return w, w != exact
@@ -337,6 +337,8 @@ class RotorAllocation:
 
 
 _NO_ROWS = np.zeros((0, 4))
+_NONE_CLIPPED = np.zeros(4, dtype=bool)
+_NONE_CLIPPED.flags.writeable = False  # shared by every exact mix's result
 
 
 @numba.njit(cache=True)

@@ -243,17 +243,20 @@ class QuadController(ABC):
         """Times of the loop's reference preview: its horizon, or ``t`` held without preview."""
         return t + loop.preview_offsets if self.settings.preview else np.full(loop.horizon, t)
 
-    def _preview(self, ref: ReferenceLike, t: float, loop: MPCLoop, field: str) -> np.ndarray:
+    def _preview(
+        self, ref: ReferenceLike, t: float, loop: MPCLoop, field: str, col: int | None = None
+    ) -> np.ndarray:
         """A field (``pos``, ``yaw``, …) of the trajectory at the loop's preview times, or at
         ``t`` held over the horizon without preview (from its :class:`PreviewCache` when the
-        loop ticks on its grid, as it does whenever ``update`` is called on time)."""
+        loop ticks on its grid, as it does whenever ``update`` is called on time); with
+        ``col``, that column of it as a contiguous ``(N, 1)`` array."""
         if loop.schedule.on_tick(t):
             k = loop.schedule.count - 1
             if self.settings.preview:
-                return loop.preview.window_field(ref, k, field)
-            return loop.preview.held(ref, k, field)
+                return loop.preview.window_field(ref, k, field, col)
+            return loop.preview.held(ref, k, field, col)
         sample: np.ndarray = getattr(ref.sample(self._times(t, loop)), field)
-        return sample
+        return sample if col is None else np.ascontiguousarray(sample[:, col, None])
 
     @property
     def skipped_ticks(self) -> int:
@@ -298,8 +301,7 @@ class SISOController(QuadController):
     }
 
     def _solve_outer(self, loop: MPCLoop, t: float, x: np.ndarray, ref: ReferenceLike) -> None:
-        pos = self._preview(ref, t, loop, "pos")
-        self._solve(loop, t, x, pos[:, self._POS[loop.name], None])
+        self._solve(loop, t, x, self._preview(ref, t, loop, "pos", self._POS[loop.name]))
 
     def _solve_inner(
         self, loops: list[MPCLoop], t: float, x: np.ndarray, ref: ReferenceLike
@@ -317,7 +319,7 @@ class SISOController(QuadController):
             elif loop.name == "psi":
                 r = self._preview(ref, t, loop, "yaw")[:, None]
             else:
-                r = self._preview(ref, t, loop, "pos")[:, 2, None]
+                r = self._preview(ref, t, loop, "pos", 2)
             U[self._channel[loop.name]] = self._solve(loop, t, x, r)[0]
 
         yaw_free = self.faults is not None and self.faults.yaw_free

@@ -163,20 +163,19 @@ class ChannelEstimator:
             [(k, c == "x") for k, c in enumerate(self.channels) if c in ("x", "y")],
             dtype=np.intp,
         ).reshape(-1, 2)
-        self.accel = np.full(6, np.nan)
-        self._accel0 = np.zeros(6)
+        self._new_estimates(np.full(6, np.nan))
         self.skipped = 0
-        # cd + Ed·â of every loop, stacked: rows of each loop, and the stale mark (None)
+        # cd + Ed·â of every loop, stacked (made again when stale), and each loop's view of it
         loops = loops or {}
         models = [loop.model for loop in loops.values()]
         ends = np.cumsum([0] + [m.cd.size for m in models])
-        self._loop_rows = {
-            name: (loop, slice(a, b))
-            for (name, loop), a, b in zip(loops.items(), ends[:-1], ends[1:], strict=True)
-        }
         self._loop_cd = np.concatenate([m.cd for m in models] or [np.zeros(0)])
         self._loop_Ed = np.vstack([m.Ed for m in models] or [np.zeros((0, 6))])
-        self._loop_d: np.ndarray | None = None
+        self._loop_d = np.zeros(self._loop_cd.size)
+        self._loop_Ed_a = np.zeros(self._loop_cd.size)  # Ed·â
+        spans = zip(loops.values(), ends[:-1], ends[1:], strict=True)
+        self._loop_views = {loop: self._loop_d[a:b] for loop, a, b in spans}
+        self._loop_stale = True
 
     def channel_inputs(self, x: np.ndarray, U: np.ndarray) -> np.ndarray:
         """The input of each channel's model as applied to the plant: the body input for
@@ -211,22 +210,29 @@ class ChannelEstimator:
         x_hat[self._state_index] = x[self._states]
         x_hat[self._f_index] = self._known
         self._bank.reset(x_hat)
-        self.accel = np.full(6, np.nan)
-        self.accel[self._acc] = 0.0
-        self._accel0 = np.zeros(6)  # the estimates with zeros where not estimated
-        self._loop_d = None
+        accel = np.full(6, np.nan)
+        accel[self._acc] = 0.0
+        self._new_estimates(accel)
+        self._loop_stale = True
         self.skipped = 0
+
+    def _new_estimates(self, accel: np.ndarray) -> None:
+        """Start the estimates at ``accel`` (NaN where not estimated), and what a primed
+        tick's compiled call reads and writes: the bank's arrays (its own for its
+        lifetime) and the estimates'."""
+        self.accel = accel
+        self._accel0 = np.nan_to_num(accel, nan=0.0)  # with zeros where not estimated
+        self._tick_args = (
+            self._meas, self._u_index, self._tilts, *self._bank.kernel_state(),
+            self._f_index, self._known, self._acc, self.accel, self._accel0,
+        )  # fmt: skip
 
     def update(self, t: float, x: np.ndarray, U: np.ndarray) -> None:
         """Run the observers if their tick is due, with the input applied since the last."""
         if not self.schedule.due(t):
             return
         if self._bank.primed:  # the usual tick: one compiled call
-            ok = _bank_tick(
-                x, U, self._meas, self._u_index, self._tilts, *self._bank.kernel_state(),
-                self._f_index, self._known, self._acc, self.accel, self._accel0,
-            )  # fmt: skip
-            if not ok:
+            if not _bank_tick(x, U, *self._tick_args):
                 self.skipped += 1
                 return
         else:
@@ -237,7 +243,7 @@ class ChannelEstimator:
             f = self._bank.update_unchecked(y, u)[self._f_index] - self._known
             self.accel[self._acc] = f
             self._accel0[self._acc] = f
-        self._loop_d = None
+        self._loop_stale = True
 
     def observe(
         self, times: np.ndarray, states: np.ndarray, U: np.ndarray, accel_out: np.ndarray
@@ -250,13 +256,9 @@ class ChannelEstimator:
                 self.update(t, states[r], U)
                 accel_out[r] = self.accel
             return
-        due = np.array([self.schedule.due(t) for t in times], dtype=bool)
-        bank = (
-            self._meas, self._u_index, self._tilts, *self._bank.kernel_state(),
-            self._f_index, self._known, self._acc, self.accel, self._accel0,
-        )  # fmt: skip
-        self.skipped += _bank_ticks(states, due, U, bank, accel_out)
-        self._loop_d = None
+        due = np.array([self.schedule.due(t) for t in times.tolist()], dtype=bool)  # floats
+        self.skipped += _bank_ticks(states, due, U, self._tick_args, accel_out)
+        self._loop_stale = True
 
     def shift_input(self, dU: np.ndarray) -> None:
         """The input the observers are told the rotors deliver changes by ``dU`` (4,)
@@ -270,7 +272,7 @@ class ChannelEstimator:
         self._bank.reset(x_hat)
         self.accel[self._acc] = x_hat[self._f_index] - self._known
         self._accel0[self._acc] = self.accel[self._acc]
-        self._loop_d = None
+        self._loop_stale = True
 
     def state(self, x: np.ndarray) -> np.ndarray:
         """``x`` with the estimated channels' states replaced by their estimates
@@ -283,13 +285,16 @@ class ChannelEstimator:
 
     def loop_disturbance(self, loop: MPCLoop, x: np.ndarray, u_prev: np.ndarray) -> np.ndarray:
         """``cd + Ed·â`` with the latest acceleration estimates (zero where not estimated);
-        for a loop the estimator was built with, a view valid until the next estimate."""
-        known = self._loop_rows.get(loop.name)
-        if known is None or known[0] is not loop:
+        for a loop the estimator was built with, a view valid until the next estimate
+        (those of all its loops made at once, when the first is asked for)."""
+        view = self._loop_views.get(loop)
+        if view is None:
             return loop.model.cd + loop.model.Ed @ self._accel0
-        if self._loop_d is None:
-            self._loop_d = self._loop_cd + self._loop_Ed @ self._accel0
-        return self._loop_d[known[1]]
+        if self._loop_stale:
+            Ed_a = np.matmul(self._loop_Ed, self._accel0, out=self._loop_Ed_a)
+            np.add(self._loop_cd, Ed_a, out=self._loop_d)
+            self._loop_stale = False
+        return view
 
 
 class _LoopObserver:

@@ -183,22 +183,23 @@ class Schedule:
         """True (and the tick is consumed) when a tick time not yet served has been reached."""
         if t < self.quiet_until:  # well before the next tick
             return False
-        phase = (t - self.t0) / self.period
+        t0, period, count = self.t0, self.period, self.count
+        phase = (t - t0) / period
         reach = phase + _TICK_EPS * max(1.0, abs(t))
-        if reach < self.count:  # floor(reach) < count
+        if reach < count:  # floor(reach) < count
             return False
         k = math.floor(reach)
-        if self.strict and (k > self.count or phase - k > 1e-6):
-            tick = self.t0 + self.count * self.period
-            raise TimingError(
-                f"{self.owner} (period {self.period:g} s) was due at t = {tick:.6g} s but "
-                f"update() was called at t = {t:.6g} s: call update() at every multiple of the "
-                "controller's base_period (or a divisor of it), or build the controller "
-                "with timing='lenient'"
-            )
-        self.skipped += k - self.count
+        if k > count or phase - k > 1e-6:  # a tick missed, or served late
+            if self.strict:
+                raise TimingError(
+                    f"{self.owner} (period {period:g} s) was due at t = {t0 + count * period:.6g}"
+                    f" s but update() was called at t = {t:.6g} s: call update() at every "
+                    "multiple of the controller's base_period (or a divisor of it), or build "
+                    "the controller with timing='lenient'"
+                )
+            self.skipped += k - count
         self.count = k + 1
-        self.last_tick = self.t0 + k * self.period
+        self.last_tick = t0 + k * period
         self._quiet()
         return True
 
@@ -471,10 +472,10 @@ class MPCLoop:
             x_lo = np.concatenate([x_lo, np.full(k, -np.inf)])
             x_hi = np.concatenate([x_hi, np.full(k, np.inf)])
         n = len(states)
-        # a lagged loop's start state and disturbance: the plant's, then its lag states'
+        # the loop's start state and disturbance: the plant's, then its lag states'
         self._start = np.zeros(n + len(self._lagged))
         self._lag_index = np.array(self._lagged, dtype=np.intp)
-        self._d_lagged = np.zeros(n + len(self._lagged))
+        self._d_full = np.zeros(n + len(self._lagged))
         N, P, Nu = settings.N, None, settings.Nu
         if settings.law == "lqr" or settings.terminal == "dare":
             # The infinite-horizon cost-to-go of the unconstrained loop (DARE).
@@ -554,9 +555,11 @@ class MPCLoop:
             ref = np.ascontiguousarray(ref, dtype=float)
         if self._lagged:
             assert delivered is not None  # a lagged loop is given the delivered inputs
-            start, d_lagged = self._start, self._d_lagged
-            _lagged_start(x, self.state_index, delivered, self._lag_index, d, start, d_lagged)
-            u0 = self.mpc.step(start, ref, d_lagged)
+        if d.ndim == 1:  # the start state and disturbance gathered in the solve's call
+            extra = x if delivered is None else delivered  # (not read without lag states)
+            u0 = self.mpc.step_gathered(
+                x, self.state_index, extra, self._lag_index, d, ref, self._start, self._d_full
+            )
         else:
             u0 = self.mpc.step(x[self.state_index], ref, d)
         self.u0 = u0.copy()
@@ -597,29 +600,6 @@ class MPCLoop:
     def plan_at(self, times: np.ndarray) -> np.ndarray:
         """The latest plan's inputs held (ZOH) at the given times, shape (len(times), m)."""
         return held_rows(*self.held_plan(), times)
-
-
-@numba.njit(cache=True)
-def _lagged_start(
-    x: np.ndarray,
-    index: np.ndarray,
-    delivered: np.ndarray,
-    lag_index: np.ndarray,
-    d: np.ndarray,
-    start: np.ndarray,
-    d_lagged: np.ndarray,
-) -> None:  # pragma: no cover - compiled
-    """A lagged loop's start state and disturbance (:func:`with_actuator_lag`): the plant
-    states ``x[index]`` then the delivered inputs ``delivered[lag_index]`` into ``start``;
-    ``d`` (n,) into the first ``n`` entries of ``d_lagged`` (its lag states undisturbed)."""
-    n = index.shape[0]
-    if d.shape[0] != n or start.shape[0] != n + lag_index.shape[0]:
-        raise ValueError("lagged loop: mismatched sizes")
-    for i in range(n):
-        start[i] = x[index[i]]
-        d_lagged[i] = d[i]
-    for i in range(lag_index.shape[0]):
-        start[n + i] = delivered[lag_index[i]]
 
 
 @numba.njit(cache=True)

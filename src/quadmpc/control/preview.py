@@ -40,6 +40,8 @@ class PreviewCache:
         self._first = 0  # grid index of the first cached sample
         self._sample: ReferenceSample | None = None
         self._held: dict[str, np.ndarray] = {}  # a field's samples, each repeated N times
+        # a column of a field's samples (and of their repetitions), contiguous: (n, 1)
+        self._columns: dict[tuple[str, int, bool], np.ndarray] = {}
 
     def _cached(
         self, reference: ReferenceLike, first: int, last: int
@@ -56,7 +58,7 @@ class PreviewCache:
             self._ref, self._first = reference, first
             index = np.arange(first, last + 1 + self.chunk)
             s = self._sample = reference.sample(self.t0 + index * self.Ts)
-            self._held = {}
+            self._held, self._columns = {}, {}
         return s, first - self._first
 
     def window(self, reference: ReferenceLike, k: int) -> ReferenceSample:
@@ -67,18 +69,40 @@ class PreviewCache:
             s.t[part], s.pos[part], s.vel[part], s.acc[part], s.yaw[part], s.yaw_rate[part]
         )
 
-    def window_field(self, reference: ReferenceLike, k: int, field: str) -> np.ndarray:
+    def window_field(
+        self, reference: ReferenceLike, k: int, field: str, col: int | None = None
+    ) -> np.ndarray:
         """One field of :meth:`window` (a view into the cache): ``t``, ``pos``, ``vel``,
-        ``acc``, ``yaw`` or ``yaw_rate``."""
+        ``acc``, ``yaw`` or ``yaw_rate``; with ``col``, that column of it, a contiguous
+        ``(N, 1)`` view (what a single-output loop solves for)."""
         s, i = self._cached(reference, k + 1, k + self.N)
-        return getattr(s, field)[i : i + self.N]
+        if col is None:
+            return getattr(s, field)[i : i + self.N]
+        return self._column(field, col, False)[i : i + self.N]
 
-    def held(self, reference: ReferenceLike, k: int, field: str) -> np.ndarray:
+    def held(
+        self, reference: ReferenceLike, k: int, field: str, col: int | None = None
+    ) -> np.ndarray:
         """One field of the reference at grid index ``k`` repeated ``N`` times (no preview):
-        a view into the cache's samples of it repeated once per refill."""
+        a view into the cache's samples of it repeated once per refill; with ``col``, that
+        column of it, contiguous ``(N, 1)``."""
         s, i = self._cached(reference, k, k)
+        if col is not None:
+            return self._column(field, col, True)[i]
         repeated = self._held.get(field)
         if repeated is None:
             values = getattr(s, field)
             repeated = self._held[field] = np.repeat(values[:, None], self.N, axis=1)
         return repeated[i]
+
+    def _column(self, field: str, col: int, held: bool) -> np.ndarray:
+        """Column ``col`` of a field's cached samples as contiguous ``(n, 1)`` rows, or
+        (``held``) each repeated ``N`` times, ``(n, N, 1)``; made once per refill."""
+        key = (field, col, held)
+        column = self._columns.get(key)
+        if column is None:
+            values = getattr(self._sample, field)[:, col, None]
+            if held:
+                values = np.repeat(values[:, None], self.N, axis=1)
+            column = self._columns[key] = np.ascontiguousarray(values)
+        return column

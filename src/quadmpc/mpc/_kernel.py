@@ -336,6 +336,44 @@ def solve(
 
 
 @numba.njit(cache=True)
+def solve_gathered(
+    x: np.ndarray,
+    index: np.ndarray,
+    extra: np.ndarray,
+    extra_index: np.ndarray,
+    d: np.ndarray,
+    start: np.ndarray,
+    d_full: np.ndarray,
+    r: np.ndarray,
+    u_prev: np.ndarray,
+    has_prev: bool,
+    Gt: np.ndarray,
+    k: int,
+    floats: np.ndarray,
+    ints: np.ndarray,
+    qp: np.ndarray,
+    daqp: np.ndarray,
+) -> tuple[int, int, float]:
+    """:func:`solve` (no forced QP) from the state ``[x[index]; extra[extra_index]]`` and
+    the disturbance ``[d; 0]``, first written into ``start`` and ``d_full``: a model whose
+    last states are inputs (a loop with the rotor lag as states) started from the plant
+    state and the inputs the rotors deliver, in one call. The indices are the caller's,
+    within ``x`` and ``extra``; mismatched sizes give ``BAD_SHAPE`` before anything is
+    written."""
+    n = index.shape[0]
+    size = n + extra_index.shape[0]
+    if d.shape[0] != n or start.shape[0] != size or d_full.shape[0] != size:
+        return BAD_SHAPE, 0, 0.0
+    for i in range(n):
+        start[i] = x[index[i]]
+        d_full[i] = d[i]
+    for i in range(extra_index.shape[0]):
+        start[n + i] = extra[extra_index[i]]
+        d_full[n + i] = 0.0
+    return solve(start, r, d_full, u_prev, has_prev, Gt, k, floats, ints, qp, daqp, False)
+
+
+@numba.njit(cache=True)
 def finish(floats: np.ndarray, ints: np.ndarray, k: int, qp: np.ndarray) -> float:
     """After ``PREPARED`` and a solve by the backend (solution in ``qp``): see :func:`_finish`."""
     return _finish(floats, ints, k, qp)

@@ -645,6 +645,54 @@ class LinearMPC:
             x, r, d, prev, u_prev is not None, self._map_of(r, d).Gt, k,
             *self._buffers, False,
         )  # fmt: skip
+        return self._outcome(code, count, slack_max, k, used, x, r, d, u_prev)
+
+    def step_gathered(
+        self,
+        x: np.ndarray,
+        index: np.ndarray,
+        extra: np.ndarray,
+        extra_index: np.ndarray,
+        d: np.ndarray,
+        r: np.ndarray,
+        start: np.ndarray,
+        d_full: np.ndarray,
+    ) -> np.ndarray:
+        """:meth:`step` at the state ``[x[index]; extra[extra_index]]`` with the disturbance
+        ``[d; 0]`` (both written into the caller's ``start`` and ``d_full`` first), and the
+        default ``u_prev``, in one compiled call: a model whose last states are inputs, such
+        as a loop carrying the rotor lag (:class:`~quadmpc.control.loops.MPCLoop`) started
+        from the plant state and what the rotors deliver.
+
+        The caller guarantees what :meth:`step` asks, with ``index`` and ``extra_index``
+        int arrays within ``x`` and ``extra``, ``d`` ``(len(index),)`` and ``start``,
+        ``d_full`` ``(n,)``.
+        """
+        used = self._backend_used
+        self._backend_used = True  # its warm start may change from here on
+        u_prev = self._u_last
+        k = 1 - self._cur
+        code, count, slack_max = _kernel.solve_gathered(
+            x, index, extra, extra_index, d, start, d_full, r,
+            self._no_prev if u_prev is None else u_prev, u_prev is not None,
+            self._map_of(r, d_full).Gt, k, *self._buffers,
+        )  # fmt: skip
+        return self._outcome(code, count, slack_max, k, used, start, r, d_full, u_prev)
+
+    def _outcome(
+        self,
+        code: int,
+        count: int,
+        slack_max: float,
+        k: int,
+        used: bool,
+        x: np.ndarray,
+        r: np.ndarray,
+        d: np.ndarray | None,
+        u_prev: np.ndarray | None,
+    ) -> np.ndarray:
+        """What :meth:`step` makes of the kernel's ``(code, count, slack_max)`` for plan
+        buffer ``k``: the plan accepted, the fallback chain, or the shape error."""
         if code == _kernel.FAST:  # the solver was not called: a reset need not rebuild it
             self._backend_used = used
         if code <= _kernel.QP_OPTIMAL:

@@ -157,6 +157,18 @@ def _first_outside(
     return rows.shape[0], _INSIDE
 
 
+@numba.njit(cache=True)
+def _ticks_before(
+    k: int, per_tick: int, dt: float, until: float, fit: int
+) -> int:  # pragma: no cover - compiled
+    """How many of the ``fit`` ticks at plant steps ``k, k + per_tick, …`` are at times
+    ``(k + per_tick·j)·dt`` (as the simulator computes them) before ``until``."""
+    j = 0
+    while j < fit and (k + per_tick * j) * dt < until:
+        j += 1
+    return j
+
+
 def _steps(period: float, dt: float, name: str) -> int:
     try:
         return integer_multiple(period, dt, name)
@@ -609,9 +621,9 @@ def _simulate(
             # the quiet ticks from the next one that fit the run and the window (see above)
             i = k - base
             fit = min((n_steps - k) // per_tick, (rows - per_tick - i - 1) // per_tick + 1)
-            times = (k + per_tick * np.arange(fit)) * dt  # as k * dt, tick by tick
-            quiet = int(np.searchsorted(times, until))  # the times before it
+            quiet = _ticks_before(k, per_tick, dt, until, fit)
             if quiet > 1:
+                times = (k + per_tick * np.arange(quiet)) * dt  # as k * dt, tick by tick
                 n = quiet * per_tick
                 c0 = time.perf_counter()
                 w[i : i + n] = cmd.w
