@@ -90,12 +90,13 @@ def record_fig_4_13(duration: float | None = None) -> dict[str, tuple[LinearMPC,
     calls: dict[str, list[Call]] = {name: [] for name in ctrl.loops}
     for name, loop in ctrl.loops.items():
 
-        def recorder(x, r, d=None, u_prev=None, _step=loop.mpc.step, _calls=calls[name]):
-            copy = None if d is None else np.array(d, float)
-            _calls.append((np.array(x, float), np.array(r, float), copy))
-            return _step(x, r, d, u_prev)
+        def recorder(*args, _step=loop.mpc.step_gathered, _calls=calls[name]):
+            u0 = _step(*args)  # the closed loop's path: the state and disturbance gathered
+            start, r, d_full = args[6], args[5], args[7]  # into start and d_full, then solved
+            _calls.append((start.copy(), np.array(r, float), d_full.copy()))
+            return u0
 
-        loop.mpc.step = recorder  # the closed loop's path
+        loop.mpc.step_gathered = recorder
     ref = sc.make_reference()
     dt = sc.plant.dt
     per_tick = round(ctrl.base_period / dt)
@@ -106,7 +107,7 @@ def record_fig_4_13(duration: float | None = None) -> dict[str, tuple[LinearMPC,
             cmd = ctrl.update(k * dt, x, ref)
         x = quad.step(x, cmd.w, dt, wind[k])
     for loop in ctrl.loops.values():
-        del loop.mpc.step  # back to the class's method
+        del loop.mpc.step_gathered  # back to the class's method
     return {name: (loop.mpc, calls[name]) for name, loop in ctrl.loops.items()}
 
 
