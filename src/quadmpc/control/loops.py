@@ -542,13 +542,15 @@ class MPCLoop:
         delivered: np.ndarray | None = None,
     ) -> np.ndarray:
         """Solve at plant state ``x`` for the reference preview ``ref`` (N, p), log it, and
-        return the first input (the lean path :meth:`LinearMPC.step`; the plan is kept for
-        :meth:`plan_at`).
+        return the first input (the lean path: :meth:`LinearMPC.step_gathered`, which takes
+        the loop's states from ``x`` in the same compiled call, or :meth:`LinearMPC.step`
+        for a disturbance sequence; the plan is kept for :meth:`plan_at`).
 
-        ``d`` is the additive disturbance of the unaugmented model; ``delivered`` the
-        inputs the rotors deliver now (as :meth:`applied_input` returns them), the start of
-        the lag states when the model has them. The log keeps ``ref[0]``, the reference for
-        ``t + Ts`` (the first predicted output).
+        ``d`` is the additive disturbance of the unaugmented model, ``(n,)`` or a sequence
+        ``(N, n)`` (not for a loop with lag states); ``delivered`` the inputs the rotors
+        deliver now (as :meth:`applied_input` returns them), the start of the lag states
+        when the model has them. The log keeps ``ref[0]``, the reference for ``t + Ts``
+        (the first predicted output).
         """
         c0 = time.perf_counter()
         if ref.dtype != np.float64 or not ref.flags.c_contiguous:
