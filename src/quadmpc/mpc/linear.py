@@ -645,7 +645,10 @@ class LinearMPC:
             x, r, d, prev, u_prev is not None, self._map_of(r, d).Gt, k,
             *self._buffers, False,
         )  # fmt: skip
-        return self._outcome(code, count, slack_max, k, used, x, r, d, u_prev)
+        if code == _kernel.FAST:  # the solver was not called: a reset need not rebuild it
+            self._backend_used = used
+            return self._accept(k, SolveStatus.OPTIMAL, None, count, slack_max, code)
+        return self._outcome(code, count, slack_max, k, x, r, d, u_prev)
 
     def step_gathered(
         self,
@@ -677,7 +680,10 @@ class LinearMPC:
             self._no_prev if u_prev is None else u_prev, u_prev is not None,
             self._map_of(r, d_full).Gt, k, *self._buffers,
         )  # fmt: skip
-        return self._outcome(code, count, slack_max, k, used, start, r, d_full, u_prev)
+        if code == _kernel.FAST:  # as in step
+            self._backend_used = used
+            return self._accept(k, SolveStatus.OPTIMAL, None, count, slack_max, code)
+        return self._outcome(code, count, slack_max, k, start, r, d_full, u_prev)
 
     def _outcome(
         self,
@@ -685,17 +691,15 @@ class LinearMPC:
         count: int,
         slack_max: float,
         k: int,
-        used: bool,
         x: np.ndarray,
         r: np.ndarray,
         d: np.ndarray | None,
         u_prev: np.ndarray | None,
     ) -> np.ndarray:
         """What :meth:`step` makes of the kernel's ``(code, count, slack_max)`` for plan
-        buffer ``k``: the plan accepted, the fallback chain, or the shape error."""
-        if code == _kernel.FAST:  # the solver was not called: a reset need not rebuild it
-            self._backend_used = used
-        if code <= _kernel.QP_OPTIMAL:
+        buffer ``k`` when the unconstrained optimum was not feasible: the QP's plan
+        accepted, the fallback chain, or the shape error."""
+        if code == _kernel.QP_OPTIMAL:
             return self._accept(k, SolveStatus.OPTIMAL, None, count, slack_max, code)
         if code == _kernel.PREPARED:
             return self._solve_prepared(k, r, d)
