@@ -397,8 +397,9 @@ def test_step_gathered_is_step_on_the_gathered_state_and_disturbance(loops, name
 
 def test_step_gathered_rejects_mismatched_sizes_without_writing(loops):
     loop = loops["pitch"]  # two states, one input
-    mpc = LinearMPC(**loop.kwargs())
+    mpc, twin = LinearMPC(**loop.kwargs()), LinearMPC(**loop.kwargs())
     mpc.step(loop.x0, loop.r)
+    twin.step(loop.x0, loop.r)
     plan = mpc.plan.copy()
     x, index, none = (
         np.array([0.1, 0.2, 0.3]),
@@ -415,3 +416,5 @@ def test_step_gathered_rejects_mismatched_sizes_without_writing(loops):
         np.testing.assert_array_equal(args[6], start)
         np.testing.assert_array_equal(args[7], d_full)
     np.testing.assert_array_equal(mpc.plan, plan)
+    # the same arguments with matching sizes solve: x[index] with d
+    np.testing.assert_array_equal(mpc.step_gathered(*good), twin.step(x[index], loop.r, good[4]))
